@@ -1,0 +1,58 @@
+#include "association/contingency.h"
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+
+namespace pvdb::association {
+
+void Moments::add(double x, double y, double z) {
+  count += 1;
+  sum[0] += x;
+  sum[1] += y;
+  sum[2] += z;
+  sum_outer[0] += x * x;
+  sum_outer[1] += x * y;
+  sum_outer[2] += x * z;
+  sum_outer[3] += y * y;
+  sum_outer[4] += y * z;
+  sum_outer[5] += z * z;
+}
+
+void Moments::merge(const Moments& other) {
+  count += other.count;
+  for (int i = 0; i < 3; ++i) sum[i] += other.sum[i];
+  for (int i = 0; i < 6; ++i) sum_outer[i] += other.sum_outer[i];
+}
+
+void check(const Contingency& table) {
+  auto fail = [](const std::string& problem) {
+    throw std::invalid_argument("contingency table: " + problem);
+  };
+  const int rows = table.num_detections;
+  if (rows < 0) fail("negative number of detections");
+  const std::size_t cols = table.targets.size();
+  if (table.joint.size() != static_cast<std::size_t>(rows) * cols) fail("joint is not D x T");
+  if (table.detection_size.size() != static_cast<std::size_t>(rows)) fail("N_d is not of size D");
+  if (table.target_size.size() != cols) fail("M_t is not of size T");
+  for (std::size_t t = 0; t < cols; ++t) {
+    if (table.targets[t] == 0) fail("target id 0 (0 means no instance)");
+    if (t > 0 && table.targets[t - 1] >= table.targets[t]) fail("targets not sorted and distinct");
+  }
+  for (auto n : table.detection_size)
+    if (n < 0) fail("negative detection size");
+  for (auto m : table.target_size)
+    if (m < 0) fail("negative target size");
+  for (int d = 0; d < rows; ++d)
+    for (std::size_t t = 0; t < cols; ++t) {
+      const std::int64_t c = table.at(d, static_cast<int>(t));
+      if (c < 0 || c > std::min(table.detection_size[d], table.target_size[t]))
+        fail("joint count outside [0, min(N_d, M_t)]");
+    }
+  const bool no_moments = table.detection_moments.empty() && table.target_moments.empty();
+  const bool full_moments = table.detection_moments.size() == static_cast<std::size_t>(rows) &&
+                            table.target_moments.size() == cols;
+  if (!no_moments && !full_moments) fail("moment vectors are not of sizes D and T");
+}
+
+}  // namespace pvdb::association

@@ -1,0 +1,41 @@
+#pragma once
+// What the integration pass measures for association in one frame, over the voxels visible in
+// that frame near the observed surface: for each (detection, current voxel instance) pair the
+// number of voxels in both, plus each side's total. Everything IoU needs for all pairs at once.
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace pvdb::association {
+
+// First and second moments of a voxel set (positions in metres), for Gaussian fits.
+struct Moments {
+  double count = 0;
+  std::array<double, 3> sum{};        // sum of x
+  std::array<double, 6> sum_outer{};  // sum of x x^T: xx, xy, xz, yy, yz, zz
+  void add(double x, double y, double z);
+  void merge(const Moments& other);
+};
+
+struct Contingency {
+  int num_detections = 0;             // rows d = 0..D-1 (the frame's thing segments)
+  std::vector<std::int32_t> targets;  // columns: map instance ids (thing instances), sorted
+  std::vector<std::int64_t>
+      joint;  // D x T row-major: voxels of detection d with instance targets[t]
+  std::vector<std::int64_t> detection_size;  // N_d: visible voxels whose pixel shows detection d
+  std::vector<std::int64_t>
+      target_size;  // M_t: visible voxels whose current instance is targets[t]
+  // Filled only for the Bhattacharyya likelihood: moments of each detection's and target's voxels.
+  std::vector<Moments> detection_moments, target_moments;
+
+  std::int64_t at(int d, int t) const {
+    return joint[static_cast<std::size_t>(d) * targets.size() + t];
+  }
+};
+
+// Throws std::invalid_argument unless the table is consistent: sizes match D and T, targets are
+// sorted, distinct and non-zero, counts are non-negative, every C[d,t] <= min(N_d, M_t), and the
+// moment vectors are either empty or of sizes D and T.
+void check(const Contingency& table);
+
+}  // namespace pvdb::association

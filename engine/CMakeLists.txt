@@ -1,0 +1,5 @@
+# pvdb_engine: a frame's way through the system, from preprocessing to votes (the Mapper).
+file(GLOB engine_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(pvdb_engine STATIC ${engine_sources})
+target_include_directories(pvdb_engine PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(pvdb_engine PUBLIC pvdb_grids pvdb_association pvdb_io TBB::tbb)

@@ -1,0 +1,314 @@
+#include "engine/integrator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+namespace pvdb {
+
+namespace {
+
+using openvdb::Coord;
+
+constexpr int kLeafDim = 8;
+constexpr int kLeafVoxels = 512;
+
+struct Camera {
+  Eigen::Matrix3d R;  // camera-to-world rotation
+  Eigen::Vector3d t;  // camera centre in world
+  explicit Camera(const Eigen::Matrix4d& T) : R(T.topLeftCorner<3, 3>()), t(T.topRightCorner<3, 1>()) {}
+};
+
+// Leaf cell containing the continuous voxel-index point q (voxel centres at integers).
+Coord leaf_of(const Eigen::Vector3d& q) {
+  return Coord(static_cast<int>(std::floor((q.x() + 0.5) / kLeafDim)),
+               static_cast<int>(std::floor((q.y() + 0.5) / kLeafDim)),
+               static_cast<int>(std::floor((q.z() + 0.5) / kLeafDim)));
+}
+
+Coord origin_of_cell(const Coord& cell) {
+  return Coord(cell.x() * kLeafDim, cell.y() * kLeafDim, cell.z() * kLeafDim);
+}
+
+// Calls visit(cell) for every leaf cell the segment a->b (voxel-index space) passes through,
+// in order (3D DDA over cells of kLeafDim voxels whose faces sit at k*8 - 0.5).
+template <typename Visit>
+void walk_leaf_cells(const Eigen::Vector3d& a, const Eigen::Vector3d& b, Visit&& visit) {
+  const Eigen::Vector3d pa = (a.array() + 0.5) / kLeafDim, pb = (b.array() + 0.5) / kLeafDim;
+  Coord cell(static_cast<int>(std::floor(pa.x())), static_cast<int>(std::floor(pa.y())),
+             static_cast<int>(std::floor(pa.z())));
+  const Coord last(static_cast<int>(std::floor(pb.x())), static_cast<int>(std::floor(pb.y())),
+                   static_cast<int>(std::floor(pb.z())));
+  const Eigen::Vector3d d = pb - pa;
+  int step[3];
+  double t_max[3], t_delta[3];
+  for (int i = 0; i < 3; ++i) {
+    step[i] = d[i] > 0 ? 1 : (d[i] < 0 ? -1 : 0);
+    if (step[i] == 0) {
+      t_max[i] = t_delta[i] = std::numeric_limits<double>::infinity();
+    } else {
+      const double boundary = step[i] > 0 ? cell[i] + 1.0 : static_cast<double>(cell[i]);
+      t_max[i] = (boundary - pa[i]) / d[i];
+      t_delta[i] = step[i] / d[i];
+    }
+  }
+  const int max_steps = std::abs(last.x() - cell.x()) + std::abs(last.y() - cell.y()) +
+                        std::abs(last.z() - cell.z());
+  visit(cell);
+  for (int s = 0; s < max_steps; ++s) {
+    const int axis = t_max[0] < t_max[1] ? (t_max[0] < t_max[2] ? 0 : 2) : (t_max[1] < t_max[2] ? 1 : 2);
+    if (t_max[axis] > 1.0) break;
+    cell[axis] += step[axis];
+    t_max[axis] += t_delta[axis];
+    visit(cell);
+  }
+}
+
+// Collects cells per thread, skipping immediate repeats (neighbouring pixels share leaves).
+struct CellCollector {
+  std::vector<Coord> cells;
+  Coord recent[4];
+  int next = 0;
+  CellCollector() {
+    for (auto& r : recent) r = Coord(std::numeric_limits<int>::min());
+  }
+  void add(const Coord& c) {
+    for (const auto& r : recent)
+      if (r == c) return;
+    recent[next] = c;
+    next = (next + 1) & 3;
+    cells.push_back(c);
+  }
+};
+
+}  // namespace
+
+std::vector<Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& grids,
+                                     const IntegrationOptions& options) {
+  const double vs = grids.settings.voxel_size;
+  const double trunc = grids.settings.truncation;
+  const Camera cam(frame.camera_to_world);
+  const Intrinsics& k = frame.k;
+  const Eigen::Vector3d origin_q = cam.t / vs;
+  tbb::enumerable_thread_specific<CellCollector> collectors;
+  tbb::parallel_for(tbb::blocked_range<int>(0, frame.depth.rows), [&](const auto& rows) {
+    CellCollector& out = collectors.local();
+    auto exists = grids.tsdf->getConstAccessor();
+    for (int v = rows.begin(); v != rows.end(); ++v) {
+      const float* drow = frame.depth.ptr<float>(v);
+      for (int u = 0; u < frame.depth.cols; ++u) {
+        const double d = drow[u];
+        if (!(d > 0)) continue;
+        const Eigen::Vector3d ray((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
+        const Eigen::Vector3d ray_w = cam.R * ray;
+        const double near = std::max(d - trunc, 1e-3), far = d + trunc;
+        const Eigen::Vector3d a = origin_q + ray_w * (near / vs), b = origin_q + ray_w * (far / vs);
+        const double footprint = far / std::min(k.fx, k.fy);  // pixel width at the far end
+        if (footprint <= vs) {
+          walk_leaf_cells(a, b, [&](const Coord& c) { out.add(c); });
+        } else {
+          // Coarse input: voxels up to half a pixel off the ray project onto it; cover them.
+          const double r = 0.5 * footprint / vs + 0.5;
+          const Eigen::Vector3d lo = a.cwiseMin(b).array() - r, hi = a.cwiseMax(b).array() + r;
+          const Coord cl = leaf_of(lo), ch = leaf_of(hi);
+          for (int x = cl.x(); x <= ch.x(); ++x)
+            for (int y = cl.y(); y <= ch.y(); ++y)
+              for (int z = cl.z(); z <= ch.z(); ++z) out.add(Coord(x, y, z));
+        }
+        if (options.carve && u % options.carve_stride == 0 && v % options.carve_stride == 0 &&
+            near > trunc) {
+          walk_leaf_cells(origin_q, a, [&](const Coord& c) {
+            if (exists.probeConstLeaf(origin_of_cell(c))) out.add(c);
+          });
+        }
+      }
+    }
+  });
+  std::vector<Coord> cells;
+  for (auto& c : collectors) cells.insert(cells.end(), c.cells.begin(), c.cells.end());
+  std::sort(cells.begin(), cells.end());
+  cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+  for (auto& c : cells) c = origin_of_cell(c);
+  return cells;
+}
+
+namespace {
+
+struct PairKey {
+  static std::uint64_t make(int detection, std::int32_t instance) {
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(detection)) << 32) |
+           static_cast<std::uint32_t>(instance);
+  }
+};
+
+struct Tally {
+  std::unordered_map<std::uint64_t, std::int64_t> joint;  // (detection, instance) -> voxels
+  std::unordered_map<std::int32_t, std::int64_t> target;  // thing instance -> visible voxels
+  std::vector<std::int64_t> detection_size;
+  std::vector<association::Moments> detection_moments;
+  std::unordered_map<std::int32_t, association::Moments> target_moments;
+};
+
+}  // namespace
+
+IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& leaves,
+                                  const DepthFrame& frame, const IntegrationOptions& options,
+                                  const LabelPass* labels) {
+  const float trunc = static_cast<float>(grids.settings.truncation);
+  const float band = options.label_band > 0 ? options.label_band : trunc;
+  const double vs = grids.settings.voxel_size;
+  const Camera cam(frame.camera_to_world);
+  const Eigen::Matrix3d Rt = cam.R.transpose();
+  const Intrinsics k = frame.k;
+  const bool with_color = grids.color && !frame.color.empty();
+  const int width = frame.depth.cols, height = frame.depth.rows;
+  const float max_weight = options.max_weight;
+  // Camera-frame steps of one voxel along each index axis.
+  const Eigen::Vector3d step_x = Rt.col(0) * vs, step_y = Rt.col(1) * vs, step_z = Rt.col(2) * vs;
+
+  IntegrationResult result;
+  if (labels) result.voxel_segment.assign(leaves.size() * kLeafVoxels, -1);
+  const int num_det = labels ? labels->num_detections : 0;
+  tbb::enumerable_thread_specific<Tally> tallies([&] {
+    Tally t;
+    t.detection_size.assign(num_det, 0);
+    if (labels && labels->moments) t.detection_moments.assign(num_det, {});
+    return t;
+  });
+
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
+    Tally* tally = labels ? &tallies.local() : nullptr;
+    for (std::size_t li = range.begin(); li != range.end(); ++li) {
+      const LeafSet& leaf = leaves[li];
+      const Coord o = leaf.tsdf->origin();
+      const Eigen::Vector3d p0 = Rt * (Eigen::Vector3d(o.x(), o.y(), o.z()) * vs - cam.t);
+      float* tsdf = leaf.tsdf->buffer().data();
+      float* weight = leaf.weight->buffer().data();
+      for (int x = 0; x < kLeafDim; ++x) {
+        for (int y = 0; y < kLeafDim; ++y) {
+          Eigen::Vector3d p = p0 + step_x * x + step_y * y;
+          for (int z = 0; z < kLeafDim; ++z, p += step_z) {
+            if (p.z() <= 1e-6) continue;
+            const double fu = k.fx * p.x() / p.z() + k.cx, fv = k.fy * p.y() / p.z() + k.cy;
+            const int u = static_cast<int>(std::floor(fu + 0.5)), v = static_cast<int>(std::floor(fv + 0.5));
+            if (u < 0 || v < 0 || u >= width || v >= height) continue;
+            const float depth = frame.depth.at<float>(v, u);
+            if (!(depth > 0)) continue;
+            const float sdf = depth - static_cast<float>(p.z());
+            if (sdf < -trunc || (!options.carve && sdf > trunc)) continue;
+            const int n = (x << 6) | (y << 3) | z;
+            const float obs = std::min(sdf, trunc);
+            const float w_old = weight[n];
+            const float w_new = w_old + 1.0f;
+            tsdf[n] = (tsdf[n] * w_old + obs) / w_new;
+            weight[n] = std::min(w_new, max_weight);
+            leaf.tsdf->setValueOn(n);
+            leaf.weight->setValueOn(n);
+            leaf.instance->setValueOn(n);
+            leaf.instance_weight->setValueOn(n);
+            if (with_color) {
+              const cv::Vec3b c = frame.color.at<cv::Vec3b>(v, u);
+              openvdb::Vec3s& col = leaf.color->buffer().data()[n];
+              col = (col * w_old + openvdb::Vec3s(c[0], c[1], c[2])) / w_new;
+              leaf.color->setValueOn(n);
+            }
+            if (!labels || std::abs(sdf) >= band) continue;
+            const int segment = labels->segment_index->at<int>(v, u);
+            result.voxel_segment[li * kLeafVoxels + n] = segment;
+            const std::int32_t current = leaf.instance->buffer().data()[n];
+            const bool current_is_thing =
+                current > 0 && current < static_cast<std::int32_t>(labels->is_thing_instance->size()) &&
+                (*labels->is_thing_instance)[current];
+            const Coord ijk = o + Coord(x, y, z);
+            if (current_is_thing) {
+              ++tally->target[current];
+              if (labels->moments) tally->target_moments[current].add(ijk.x(), ijk.y(), ijk.z());
+            }
+            const int det = segment >= 0 ? labels->detection_of_segment[segment] : -1;
+            if (det < 0) continue;
+            ++tally->detection_size[det];
+            if (labels->moments) tally->detection_moments[det].add(ijk.x(), ijk.y(), ijk.z());
+            if (current_is_thing) ++tally->joint[PairKey::make(det, current)];
+          }
+        }
+      }
+    }
+  });
+
+  if (!labels) return result;
+  // Merge the per-thread tallies; integer sums (moments hold integer voxel coordinates, exact in
+  // double) make the merged table independent of how the work was split.
+  association::Contingency& c = result.contingency;
+  c.num_detections = num_det;
+  c.detection_size.assign(num_det, 0);
+  if (labels->moments) c.detection_moments.assign(num_det, {});
+  std::unordered_map<std::uint64_t, std::int64_t> joint;
+  std::unordered_map<std::int32_t, std::int64_t> target;
+  std::unordered_map<std::int32_t, association::Moments> target_moments;
+  for (auto& t : tallies) {
+    for (int d = 0; d < num_det; ++d) c.detection_size[d] += t.detection_size[d];
+    if (labels->moments)
+      for (int d = 0; d < num_det; ++d) c.detection_moments[d].merge(t.detection_moments[d]);
+    for (auto& [key, count] : t.joint) joint[key] += count;
+    for (auto& [id, count] : t.target) target[id] += count;
+    for (auto& [id, m] : t.target_moments) target_moments[id].merge(m);
+  }
+  for (auto& [key, count] : joint) c.targets.push_back(static_cast<std::int32_t>(key & 0xFFFFFFFFu));
+  std::sort(c.targets.begin(), c.targets.end());
+  c.targets.erase(std::unique(c.targets.begin(), c.targets.end()), c.targets.end());
+  c.joint.assign(static_cast<std::size_t>(num_det) * c.targets.size(), 0);
+  for (auto& [key, count] : joint) {
+    const int d = static_cast<int>(key >> 32);
+    const auto id = static_cast<std::int32_t>(key & 0xFFFFFFFFu);
+    const auto t = std::lower_bound(c.targets.begin(), c.targets.end(), id) - c.targets.begin();
+    c.joint[static_cast<std::size_t>(d) * c.targets.size() + t] = count;
+  }
+  for (auto id : c.targets) {
+    c.target_size.push_back(target[id]);
+    if (labels->moments) c.target_moments.push_back(target_moments[id]);
+  }
+  if (labels->moments) {
+    // Voxel index -> metres.
+    auto to_metres = [vs](association::Moments& m) {
+      for (auto& s : m.sum) s *= vs;
+      for (auto& s : m.sum_outer) s *= vs * vs;
+    };
+    for (auto& m : c.detection_moments) to_metres(m);
+    for (auto& m : c.target_moments) to_metres(m);
+  }
+  return result;
+}
+
+void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w, VoteRule rule) {
+  if (observed == id) {
+    weight += w;
+  } else if (weight >= w) {
+    weight -= w;
+  } else {
+    weight = rule == VoteRule::kPaper ? w : w - weight;
+    id = observed;
+  }
+}
+
+void vote_instances(const std::vector<LeafSet>& leaves,
+                    const std::vector<std::int32_t>& voxel_segment,
+                    const std::vector<std::int32_t>& instance_of_segment, float w, VoteRule rule) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
+    for (std::size_t li = range.begin(); li != range.end(); ++li) {
+      std::int32_t* ids = leaves[li].instance->buffer().data();
+      float* weights = leaves[li].instance_weight->buffer().data();
+      const std::int32_t* segments = voxel_segment.data() + li * kLeafVoxels;
+      for (int n = 0; n < kLeafVoxels; ++n) {
+        if (segments[n] < 0) continue;
+        const std::int32_t observed = instance_of_segment[segments[n]];
+        if (observed == 0) continue;
+        vote_once(ids[n], weights[n], observed, w, rule);
+      }
+    }
+  });
+}
+
+}  // namespace pvdb

@@ -1,0 +1,72 @@
+#pragma once
+// Projective TSDF integration of one posed depth frame over the leaves its truncation band
+// touches, and the per-voxel instance vote that follows association. Internal to the engine
+// (pulls in OpenVDB through grids/map_grids.h).
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "association/contingency.h"
+#include "grids/map_grids.h"
+#include "io/camera.h"
+
+namespace pvdb {
+
+struct DepthFrame {
+  cv::Mat depth;  // CV_32F metres, 0 = invalid, on the integration grid of `k`
+  cv::Mat color;  // CV_8UC3 RGB on the same grid, or empty
+  Intrinsics k;
+  Eigen::Matrix4d camera_to_world = Eigen::Matrix4d::Identity();
+};
+
+struct IntegrationOptions {
+  float max_weight = 10000.0f;
+  bool carve = false;      // also update allocated leaves in front of the band (free space)
+  int carve_stride = 4;    // pixel stride of the carving rays
+  float label_band = 0.0f; // |sdf| below this marks a voxel "visible near the surface"; 0 = truncation
+};
+
+// Origins of the leaves whose voxels the band [depth - truncation, depth + truncation] of some
+// pixel can reach, sorted; with carving also the allocated leaves between camera and band.
+std::vector<openvdb::Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& grids,
+                                              const IntegrationOptions& options);
+
+// Labels of the frame for the association pass: which detection row (or none) each pixel shows.
+struct LabelPass {
+  const cv::Mat* segment_index = nullptr;  // CV_32S on the depth grid, -1 = void
+  std::vector<int> detection_of_segment;   // segment -> detection row, -1 for stuff/void/ignored
+  int num_detections = 0;
+  const std::vector<char>* is_thing_instance = nullptr;  // indexed by instance id
+  bool moments = false;                    // accumulate voxel-set moments (Bhattacharyya)
+};
+
+struct IntegrationResult {
+  association::Contingency contingency;
+  std::vector<std::int32_t> voxel_segment;  // leaves x 512: segment seen by a visible voxel, -1 none
+};
+
+// Pass 1: updates tsdf, weight, colour of every voxel of `leaves` that projects onto valid depth
+// with sdf >= -truncation (and sdf <= truncation unless carving); with labels, records each
+// visible voxel's segment and fills the contingency table. Parallel over leaves; exact integer
+// accumulation keeps the result independent of the thread count.
+IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& leaves,
+                                  const DepthFrame& frame, const IntegrationOptions& options,
+                                  const LabelPass* labels);
+
+enum class VoteRule {
+  kPaper,     // different id and W < w: id := new, W := w (eq. 1 of the paper)
+  kReleased,  // different id and W < w: id := new, W := w - W (the released code)
+};
+
+// Pass 2: each visible voxel votes for instance_of_segment[its segment] (0 = no vote) with
+// weight w: same id -> W += w; different and W >= w -> W -= w; different and W < w -> flip.
+void vote_instances(const std::vector<LeafSet>& leaves,
+                    const std::vector<std::int32_t>& voxel_segment,
+                    const std::vector<std::int32_t>& instance_of_segment, float w, VoteRule rule);
+
+// The eq. 1 transition on one voxel's (id, W) pair.
+void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w, VoteRule rule);
+
+}  // namespace pvdb

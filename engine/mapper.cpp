@@ -1,0 +1,278 @@
+#include "engine/mapper.h"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include "engine/integrator.h"
+#include "engine/preprocess.h"
+#include "grids/map_file.h"
+#include "grids/mesh_extraction.h"
+#include "io/error.h"
+
+namespace pvdb {
+
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// A stable, well-spread colour for an id (golden-ratio hue walk).
+std::array<std::uint8_t, 3> palette(std::int64_t id) {
+  if (id <= 0) return {160, 160, 160};
+  const double h = std::fmod(id * 0.618033988749895, 1.0) * 6.0;
+  const double s = 0.65 + 0.35 * ((id * 7) % 3) / 2.0, v = 0.95;
+  const int i = static_cast<int>(h);
+  const double f = h - i, p = v * (1 - s), q = v * (1 - s * f), t = v * (1 - s * (1 - f));
+  double r = v, g = t, b = p;
+  switch (i % 6) {
+    case 1: r = q; g = v; b = p; break;
+    case 2: r = p; g = v; b = t; break;
+    case 3: r = p; g = q; b = v; break;
+    case 4: r = t; g = p; b = v; break;
+    case 5: r = v; g = p; b = q; break;
+    default: break;
+  }
+  return {static_cast<std::uint8_t>(r * 255), static_cast<std::uint8_t>(g * 255),
+          static_cast<std::uint8_t>(b * 255)};
+}
+
+}  // namespace
+
+nlohmann::json MapperOptions::to_json() const {
+  return {{"voxel_size", voxel_size},
+          {"truncation", effective_truncation()},
+          {"color", with_color},
+          {"scale", scale},
+          {"depth_min", depth_min},
+          {"depth_max", depth_max},
+          {"max_weight", max_weight},
+          {"carve", carve},
+          {"association", association::to_string(association.method)},
+          {"likelihood", association::to_string(association.likelihood)},
+          {"threshold_rule", association::to_string(association.rule)},
+          {"threshold_value", association.value},
+          {"threshold_multiplier", association.multiplier},
+          {"greedy_iou", association.greedy_iou},
+          {"min_segment_pixels", min_segment_pixels},
+          {"class_threshold", class_threshold},
+          {"vote_rule", released_vote ? "released" : "paper"},
+          {"scores_as_votes", scores_as_votes}};
+}
+
+struct Mapper::Impl {
+  MapperOptions options;
+  MapGrids grids;
+  InstanceTable instances;
+
+  explicit Impl(const MapperOptions& o) : options(o) {
+    MapSettings s;
+    s.voxel_size = o.voxel_size;
+    s.truncation = o.effective_truncation();
+    s.with_color = o.with_color;
+    grids = MapGrids::create(s);
+  }
+  Impl(const MapperOptions& o, MapGrids g, InstanceTable t)
+      : options(o), grids(std::move(g)), instances(std::move(t)) {}
+};
+
+Mapper::Mapper(const MapperOptions& options) : impl_(std::make_unique<Impl>(options)) {
+  if (!(options.voxel_size > 0) || !std::isfinite(options.voxel_size))
+    throw std::invalid_argument("--voxel-size must be a positive number of metres");
+  if (!(options.effective_truncation() > 0))
+    throw std::invalid_argument("--truncation must be positive");
+  if (!(options.scale > 0 && options.scale <= 1.0))
+    throw std::invalid_argument("--scale must be in (0, 1]");
+  association::AssociationOptions& a = impl_->options.association;
+  a.covariance_regulariser = association::voxel_variance(options.voxel_size);
+}
+Mapper::Mapper(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Mapper::~Mapper() = default;
+Mapper::Mapper(Mapper&&) noexcept = default;
+Mapper& Mapper::operator=(Mapper&&) noexcept = default;
+
+const MapperOptions& Mapper::options() const { return impl_->options; }
+const InstanceTable& Mapper::instances() const { return impl_->instances; }
+std::size_t Mapper::leaf_count() const { return impl_->grids.leaf_count(); }
+std::size_t Mapper::observed_voxel_count() const { return impl_->grids.observed_voxel_count(); }
+std::size_t Mapper::core_memory_bytes() const { return impl_->grids.core_memory_bytes(); }
+std::size_t Mapper::memory_bytes() const { return impl_->grids.memory_bytes(); }
+
+FrameStats Mapper::integrate(const FrameInput& in) {
+  Impl& m = *impl_;
+  const MapperOptions& o = m.options;
+  FrameStats stats;
+  if (!in.camera_to_world.allFinite()) throw std::invalid_argument("pose is not finite");
+  if (in.depth.type() != CV_32F || in.depth.cols != in.intrinsics.width ||
+      in.depth.rows != in.intrinsics.height)
+    throw std::invalid_argument("depth image does not match the intrinsics' size");
+  if (!in.color.empty() && in.color.size() != in.depth.size())
+    throw std::invalid_argument("colour image is not on the depth grid");
+
+  // Preprocess: resolution, depth range, labels onto the integration grid.
+  auto t0 = std::chrono::steady_clock::now();
+  DepthFrame frame;
+  frame.k = o.scale == 1.0 ? in.intrinsics : in.intrinsics.scaled(o.scale);
+  frame.depth = clip_depth(resample_nearest(in.depth, in.intrinsics, frame.k), o.depth_min, o.depth_max);
+  if (o.with_color && !in.color.empty()) frame.color = resample_nearest(in.color, in.intrinsics, frame.k);
+  frame.camera_to_world = in.camera_to_world;
+  stats.valid_pixels = static_cast<std::size_t>(cv::countNonZero(frame.depth));
+
+  const SegmentationFrame* seg = in.segmentation;
+  cv::Mat segment_index;
+  LabelPass labels;
+  std::vector<int> pixels;
+  if (seg) {
+    if (seg->segment_index.type() != CV_32S || seg->segment_index.size() != in.depth.size())
+      throw std::invalid_argument("segmentation is not on the depth grid");
+    segment_index = resample_nearest(seg->segment_index, in.intrinsics, frame.k);
+    if (segment_index.data == seg->segment_index.data) segment_index = segment_index.clone();
+    const int n = static_cast<int>(seg->segments.size());
+    pixels.assign(n, 0);
+    for (int v = 0; v < segment_index.rows; ++v) {
+      int* row = segment_index.ptr<int>(v);
+      const float* d = frame.depth.ptr<float>(v);
+      for (int u = 0; u < segment_index.cols; ++u) {
+        if (row[u] >= n || row[u] < -1) row[u] = -1;  // out-of-range ids are void
+        if (row[u] >= 0 && d[u] > 0) ++pixels[row[u]];
+      }
+    }
+    labels.segment_index = &segment_index;
+    labels.detection_of_segment.assign(n, -1);
+    for (int s = 0; s < n; ++s) {
+      if (!seg->segments[s].is_thing) continue;
+      if (pixels[s] < o.min_segment_pixels) continue;
+      labels.detection_of_segment[s] = labels.num_detections++;
+    }
+    labels.is_thing_instance = &m.instances.thing_flags();
+    labels.moments = o.association.likelihood == association::Likelihood::kBhattacharyya;
+  }
+  stats.preprocess_ms = ms_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  IntegrationOptions io;
+  io.max_weight = o.max_weight;
+  io.carve = o.carve;
+  const std::vector<openvdb::Coord> origins = band_leaf_origins(frame, m.grids, io);
+  const std::vector<LeafSet> leaves = m.grids.touch_leaves(origins);
+  stats.band_leaves = leaves.size();
+  stats.band_ms = ms_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  IntegrationResult pass1 = integrate_depth(m.grids, leaves, frame, io, seg ? &labels : nullptr);
+  stats.integrate_ms = ms_since(t0);
+  if (!seg) return stats;
+
+  // Associate thing detections; stuff segments take their class's persistent id.
+  t0 = std::chrono::steady_clock::now();
+  const association::AssociationResult matched =
+      association::associate(pass1.contingency, o.association);
+  std::vector<std::int32_t> instance_of_segment(seg->segments.size(), 0);
+  for (std::size_t s = 0; s < seg->segments.size(); ++s) {
+    const Segment& segment = seg->segments[s];
+    if (segment.is_thing) {
+      const int d = labels.detection_of_segment[s];
+      if (d < 0) continue;
+      std::int32_t id = matched.instance_for_detection[d];
+      if (id == 0) id = m.instances.create_thing(in.frame_number);
+      instance_of_segment[s] = id;
+    } else if (pixels[s] >= o.min_segment_pixels) {
+      instance_of_segment[s] = m.instances.stuff_id(segment.category_id, in.frame_number);
+      ++stats.stuff_segments;
+    }
+    if (instance_of_segment[s] != 0) {
+      m.instances.vote(instance_of_segment[s], segment.category_id,
+                       o.scores_as_votes ? segment.score : 1.0, in.frame_number);
+    }
+  }
+  stats.detections = labels.num_detections;
+  stats.targets = static_cast<int>(pass1.contingency.targets.size());
+  stats.matches = matched.matches;
+  stats.new_instances = matched.new_instances;
+  stats.associate_ms = ms_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  vote_instances(leaves, pass1.voxel_segment, instance_of_segment, 1.0f,
+                 o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
+  stats.vote_ms = ms_since(t0);
+  return stats;
+}
+
+Mesh Mapper::mesh(MeshColor color) const {
+  Mesh mesh = extract_mesh(impl_->grids);
+  const double theta = impl_->options.class_threshold;
+  mesh.labels.resize(mesh.vertices.size());
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+    mesh.labels[i] = impl_->instances.class_of(mesh.instances[i], theta);
+    if (color == MeshColor::kSemantic) mesh.colors[i] = palette(mesh.labels[i]);
+    if (color == MeshColor::kInstance) mesh.colors[i] = palette(mesh.instances[i]);
+  }
+  return mesh;
+}
+
+nlohmann::json Mapper::instances_json() const {
+  std::vector<std::int64_t> counts(impl_->instances.size() + 1, 0);
+  for (auto it = impl_->grids.instance->tree().cbeginValueOn(); it; ++it) {
+    const std::int32_t id = *it;
+    if (id > 0 && static_cast<std::size_t>(id) < counts.size()) counts[id] += it.getVoxelCount();
+  }
+  return impl_->instances.to_json(impl_->options.class_threshold, counts);
+}
+
+void Mapper::save(const std::filesystem::path& path) const {
+  MapFile file{impl_->grids, impl_->options.to_json().dump(),
+               impl_->instances.to_json(impl_->options.class_threshold).dump()};
+  save_map(path, file);
+}
+
+Mapper Mapper::load(const std::filesystem::path& path) {
+  MapFile file = load_map(path);
+  MapperOptions o;
+  nlohmann::json opts, table;
+  try {
+    opts = nlohmann::json::parse(file.options_json);
+    table = nlohmann::json::parse(file.instances_json);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path.string(), std::string("malformed map metadata: ") + e.what());
+  }
+  o.voxel_size = file.grids.settings.voxel_size;
+  o.truncation = file.grids.settings.truncation;
+  o.with_color = file.grids.settings.with_color;
+  o.class_threshold = opts.value("class_threshold", o.class_threshold);
+  o.scale = opts.value("scale", o.scale);
+  o.depth_min = opts.value("depth_min", o.depth_min);
+  o.depth_max = opts.value("depth_max", o.depth_max);
+  o.max_weight = opts.value("max_weight", o.max_weight);
+  o.carve = opts.value("carve", o.carve);
+  InstanceTable instances = table.contains("instances")
+                                ? InstanceTable::from_json(table, path.string())
+                                : InstanceTable();
+  return Mapper(std::make_unique<Impl>(o, std::move(file.grids), std::move(instances)));
+}
+
+Mapper::VoxelSample Mapper::sample(const Eigen::Vector3d& world) const {
+  const double vs = impl_->options.voxel_size;
+  const openvdb::Coord ijk(static_cast<int>(std::floor(world.x() / vs + 0.5)),
+                           static_cast<int>(std::floor(world.y() / vs + 0.5)),
+                           static_cast<int>(std::floor(world.z() / vs + 0.5)));
+  VoxelSample s;
+  const MapGrids& g = impl_->grids;
+  s.weight = g.weight->tree().getValue(ijk);
+  s.observed = s.weight > 0;
+  s.tsdf = g.tsdf->tree().getValue(ijk);
+  s.instance = g.instance->tree().getValue(ijk);
+  s.instance_weight = g.instance_weight->tree().getValue(ijk);
+  return s;
+}
+
+MeshColor parse_mesh_color(const std::string& text) {
+  if (text == "rgb") return MeshColor::kRgb;
+  if (text == "semantic") return MeshColor::kSemantic;
+  if (text == "instance") return MeshColor::kInstance;
+  throw std::invalid_argument("--color must be rgb, semantic or instance, not '" + text + "'");
+}
+
+}  // namespace pvdb

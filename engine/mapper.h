@@ -1,0 +1,101 @@
+#pragma once
+// The Mapper runs one posed RGB-D frame (with an optional 2D panoptic segmentation) end to end:
+// preprocess -> band leaves -> pass 1 (TSDF + contingency) -> association -> pass 2 (votes) ->
+// class votes. It owns the map. OpenVDB stays behind the pimpl, so this header is cheap.
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include <Eigen/Core>
+#include <nlohmann/json_fwd.hpp>
+#include <opencv2/core.hpp>
+
+#include "association/policy.h"
+#include "engine/instance_table.h"
+#include "io/camera.h"
+#include "io/mesh.h"
+#include "io/segmentation.h"
+
+namespace pvdb {
+
+enum class MeshColor { kRgb, kSemantic, kInstance };
+
+struct MapperOptions {
+  double voxel_size = 0.05;
+  double truncation = 0.0;  // metres; 0 = 3 voxels
+  bool with_color = true;
+  double scale = 1.0;       // input resolution, of the depth image
+  double depth_min = 0.1, depth_max = 5.0;
+  float max_weight = 10000.0f;
+  bool carve = false;
+  association::AssociationOptions association;
+  int min_segment_pixels = 25;   // on the (scaled) integration grid
+  double class_threshold = 0.45; // eq. 2's theta
+  bool released_vote = false;    // eq. 1 flip sets W := w - W (released code) instead of w
+  bool scores_as_votes = true;   // class votes add the segment score (1 when absent)
+
+  double effective_truncation() const { return truncation > 0 ? truncation : 3 * voxel_size; }
+  nlohmann::json to_json() const;
+};
+
+struct FrameInput {
+  int frame_number = 0;
+  cv::Mat depth;  // CV_32F metres on the depth camera grid (0 = invalid)
+  cv::Mat color;  // CV_8UC3 RGB on the same grid, or empty
+  Intrinsics intrinsics;  // of `depth`
+  Eigen::Matrix4d camera_to_world = Eigen::Matrix4d::Identity();
+  const SegmentationFrame* segmentation = nullptr;  // on the depth grid, or null
+};
+
+struct FrameStats {
+  double preprocess_ms = 0, band_ms = 0, integrate_ms = 0, associate_ms = 0, vote_ms = 0;
+  std::size_t band_leaves = 0, valid_pixels = 0;
+  int detections = 0, targets = 0, matches = 0, new_instances = 0, stuff_segments = 0;
+};
+
+class Mapper {
+ public:
+  explicit Mapper(const MapperOptions& options);
+  ~Mapper();
+  Mapper(Mapper&&) noexcept;
+  Mapper& operator=(Mapper&&) noexcept;
+
+  // Integrates one frame. Throws std::invalid_argument for a non-finite pose or images whose
+  // sizes disagree with the intrinsics.
+  FrameStats integrate(const FrameInput& frame);
+
+  // Mesh of the observed surface: vertex colour by `color`, instance ids, labels (instance class).
+  Mesh mesh(MeshColor color = MeshColor::kRgb) const;
+  // Writes map, options and instance table to one .vdb file, atomically.
+  void save(const std::filesystem::path& path) const;
+  // Reads a map written by save(); throws InputError naming the file.
+  static Mapper load(const std::filesystem::path& path);
+
+  const MapperOptions& options() const;
+  const InstanceTable& instances() const;
+  // instances.json content: the table with per-instance voxel counts.
+  nlohmann::json instances_json() const;
+
+  std::size_t leaf_count() const;
+  std::size_t observed_voxel_count() const;
+  std::size_t core_memory_bytes() const;  // tsdf + weight + instance + instance_weight
+  std::size_t memory_bytes() const;       // all grids
+
+  // Voxel-level access for tests and evaluation (world metres -> nearest voxel).
+  struct VoxelSample {
+    bool observed = false;
+    float tsdf = 0, weight = 0, instance_weight = 0;
+    std::int32_t instance = 0;
+  };
+  VoxelSample sample(const Eigen::Vector3d& world) const;
+
+  struct Impl;
+
+ private:
+  explicit Mapper(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+MeshColor parse_mesh_color(const std::string& text);  // rgb | semantic | instance
+
+}  // namespace pvdb

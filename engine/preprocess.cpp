@@ -1,0 +1,39 @@
+#include "engine/preprocess.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+namespace pvdb {
+
+cv::Mat resample_nearest(const cv::Mat& image, const Intrinsics& in_k, const Intrinsics& out_k) {
+  if (out_k.width == image.cols && out_k.height == image.rows) return image;
+  cv::Mat out(out_k.height, out_k.width, image.type());
+  const std::size_t elem = image.elemSize();
+  std::vector<int> src_u(out_k.width);
+  for (int u = 0; u < out_k.width; ++u) {
+    const double x = (u - out_k.cx) / out_k.fx * in_k.fx + in_k.cx;
+    src_u[u] = std::clamp(static_cast<int>(std::lround(x)), 0, image.cols - 1);
+  }
+  for (int v = 0; v < out_k.height; ++v) {
+    const double y = (v - out_k.cy) / out_k.fy * in_k.fy + in_k.cy;
+    const int sv = std::clamp(static_cast<int>(std::lround(y)), 0, image.rows - 1);
+    const std::uint8_t* in = image.ptr<std::uint8_t>(sv);
+    std::uint8_t* o = out.ptr<std::uint8_t>(v);
+    for (int u = 0; u < out_k.width; ++u) std::memcpy(o + u * elem, in + src_u[u] * elem, elem);
+  }
+  return out;
+}
+
+cv::Mat clip_depth(const cv::Mat& depth, double depth_min, double depth_max) {
+  cv::Mat out = depth.clone();
+  const float lo = static_cast<float>(depth_min), hi = static_cast<float>(depth_max);
+  for (int v = 0; v < out.rows; ++v) {
+    float* d = out.ptr<float>(v);
+    for (int u = 0; u < out.cols; ++u)
+      if (!(d[u] >= lo && d[u] <= hi)) d[u] = 0.0f;
+  }
+  return out;
+}
+
+}  // namespace pvdb

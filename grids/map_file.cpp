@@ -1,0 +1,95 @@
+#include "grids/map_file.h"
+
+#include "io/atomic_file.h"
+#include "io/error.h"
+
+namespace pvdb {
+namespace fs = std::filesystem;
+
+void save_map(const fs::path& path, const MapFile& map) {
+  const MapGrids& g = map.grids;
+  openvdb::GridPtrVec grids{g.tsdf, g.weight, g.instance, g.instance_weight};
+  if (g.color) grids.push_back(g.color);
+  openvdb::MetaMap meta;
+  meta.insertMeta("voxel_size", openvdb::DoubleMetadata(g.settings.voxel_size));
+  meta.insertMeta("truncation", openvdb::DoubleMetadata(g.settings.truncation));
+  meta.insertMeta("format_version", openvdb::Int32Metadata(kMapFormatVersion));
+  meta.insertMeta("writer", openvdb::StringMetadata("PanopticVDB"));
+  meta.insertMeta("options", openvdb::StringMetadata(map.options_json));
+  meta.insertMeta("instances", openvdb::StringMetadata(map.instances_json));
+  write_atomically_via_path(path, [&](const fs::path& tmp) {
+    try {
+      openvdb::io::File file(tmp.string());
+      file.write(grids, meta);
+      file.close();
+    } catch (const openvdb::Exception& e) {
+      throw InputError(path.string(), std::string("cannot write map: ") + e.what());
+    }
+  });
+}
+
+namespace {
+template <typename GridT>
+typename GridT::Ptr require_grid(const openvdb::GridPtrVecPtr& grids, const std::string& name,
+                                 const fs::path& path) {
+  for (const auto& g : *grids) {
+    if (g->getName() != name) continue;
+    auto typed = openvdb::gridPtrCast<GridT>(g);
+    if (!typed) throw InputError(path.string(), "grid '" + name + "' has the wrong value type");
+    return typed;
+  }
+  throw InputError(path.string(), "map lacks the '" + name + "' grid (not a PanopticVDB map?)");
+}
+
+template <typename MetaT>
+auto require_meta(const openvdb::MetaMap& meta, const std::string& name, const fs::path& path) {
+  auto m = meta.getMetadata<MetaT>(name);
+  if (!m) throw InputError(path.string(), "map lacks the '" + name + "' metadata");
+  return m->value();
+}
+}  // namespace
+
+MapFile load_map(const fs::path& path) {
+  openvdb::initialize();
+  if (!fs::exists(path)) throw InputError(path.string(), "map file is missing");
+  openvdb::GridPtrVecPtr grids;
+  openvdb::MetaMap::Ptr meta;
+  try {
+    openvdb::io::File file(path.string());
+    file.open(false);
+    grids = file.getGrids();
+    meta = file.getMetadata();
+    file.close();
+  } catch (const openvdb::Exception& e) {
+    throw InputError(path.string(), std::string("not a readable .vdb file: ") + e.what());
+  }
+  MapFile map;
+  const int version = require_meta<openvdb::Int32Metadata>(*meta, "format_version", path);
+  if (version > kMapFormatVersion) {
+    throw InputError(path.string(), "map format version " + std::to_string(version) +
+                                        " is newer than this build reads (" +
+                                        std::to_string(kMapFormatVersion) + ")");
+  }
+  map.grids.settings.voxel_size = require_meta<openvdb::DoubleMetadata>(*meta, "voxel_size", path);
+  map.grids.settings.truncation = require_meta<openvdb::DoubleMetadata>(*meta, "truncation", path);
+  map.grids.tsdf = require_grid<openvdb::FloatGrid>(grids, "tsdf", path);
+  map.grids.weight = require_grid<openvdb::FloatGrid>(grids, "weight", path);
+  map.grids.instance = require_grid<openvdb::Int32Grid>(grids, "instance", path);
+  map.grids.instance_weight = require_grid<openvdb::FloatGrid>(grids, "instance_weight", path);
+  for (const auto& g : *grids) {
+    if (g->getName() == "color") map.grids.color = openvdb::gridPtrCast<openvdb::Vec3SGrid>(g);
+  }
+  map.grids.settings.with_color = static_cast<bool>(map.grids.color);
+  if (auto m = meta->getMetadata<openvdb::StringMetadata>("options")) map.options_json = m->value();
+  if (auto m = meta->getMetadata<openvdb::StringMetadata>("instances"))
+    map.instances_json = m->value();
+  const std::size_t leaves = map.grids.tsdf->tree().leafCount();
+  if (map.grids.weight->tree().leafCount() != leaves ||
+      map.grids.instance->tree().leafCount() != leaves ||
+      map.grids.instance_weight->tree().leafCount() != leaves) {
+    throw InputError(path.string(), "map grids do not share one topology");
+  }
+  return map;
+}
+
+}  // namespace pvdb

@@ -1,0 +1,27 @@
+#pragma once
+// .vdb map files: plain OpenVDB files holding the grids tsdf, weight, instance, instance_weight
+// (+ color) with file metadata: voxel_size, truncation, format_version, and two JSON strings
+// (options used, instance table) owned by the caller.
+#include <filesystem>
+#include <string>
+
+#include "grids/map_grids.h"
+
+namespace pvdb {
+
+constexpr int kMapFormatVersion = 1;
+
+struct MapFile {
+  MapGrids grids;
+  std::string options_json = "{}";
+  std::string instances_json = "{}";
+};
+
+// Writes atomically (temporary file, then rename). Throws InputError naming the path on failure.
+void save_map(const std::filesystem::path& path, const MapFile& map);
+
+// Reads a map; throws InputError naming the file when it is missing, not a .vdb, lacks one of the
+// required grids or metadata, or was written by a newer format version.
+MapFile load_map(const std::filesystem::path& path);
+
+}  // namespace pvdb

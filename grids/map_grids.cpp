@@ -1,0 +1,69 @@
+#include "grids/map_grids.h"
+
+#include <algorithm>
+
+namespace pvdb {
+
+MapGrids MapGrids::create(const MapSettings& settings) {
+  openvdb::initialize();
+  MapGrids m;
+  m.settings = settings;
+  auto transform = openvdb::math::Transform::createLinearTransform(settings.voxel_size);
+  m.tsdf = openvdb::FloatGrid::create(static_cast<float>(settings.truncation));
+  m.tsdf->setName("tsdf");
+  m.tsdf->setGridClass(openvdb::GRID_LEVEL_SET);
+  m.weight = openvdb::FloatGrid::create(0.0f);
+  m.weight->setName("weight");
+  m.instance = openvdb::Int32Grid::create(0);
+  m.instance->setName("instance");
+  m.instance_weight = openvdb::FloatGrid::create(0.0f);
+  m.instance_weight->setName("instance_weight");
+  std::vector<openvdb::GridBase::Ptr> grids{m.tsdf, m.weight, m.instance, m.instance_weight};
+  if (settings.with_color) {
+    m.color = openvdb::Vec3SGrid::create(openvdb::Vec3s(0, 0, 0));
+    m.color->setName("color");
+    grids.push_back(m.color);
+  }
+  for (auto& g : grids) g->setTransform(transform);
+  return m;
+}
+
+std::vector<LeafSet> MapGrids::touch_leaves(const std::vector<openvdb::Coord>& origins) {
+  std::vector<LeafSet> leaves(origins.size());
+  auto tsdf_acc = tsdf->getAccessor();
+  auto weight_acc = weight->getAccessor();
+  auto instance_acc = instance->getAccessor();
+  auto iw_acc = instance_weight->getAccessor();
+  for (std::size_t i = 0; i < origins.size(); ++i) {
+    const openvdb::Coord& o = origins[i];
+    LeafSet& l = leaves[i];
+    l.tsdf = tsdf_acc.touchLeaf(o);
+    l.weight = weight_acc.touchLeaf(o);
+    l.instance = instance_acc.touchLeaf(o);
+    l.instance_weight = iw_acc.touchLeaf(o);
+    if (color) l.color = color->tree().touchLeaf(o);
+  }
+  return leaves;
+}
+
+std::vector<LeafSet> MapGrids::all_leaves() {
+  std::vector<openvdb::Coord> origins;
+  origins.reserve(tsdf->tree().leafCount());
+  for (auto it = tsdf->tree().cbeginLeaf(); it; ++it) origins.push_back(it->origin());
+  std::sort(origins.begin(), origins.end());
+  return touch_leaves(origins);
+}
+
+std::size_t MapGrids::leaf_count() const { return tsdf->tree().leafCount(); }
+
+std::size_t MapGrids::observed_voxel_count() const { return weight->tree().activeVoxelCount(); }
+
+std::size_t MapGrids::core_memory_bytes() const {
+  return tsdf->memUsage() + weight->memUsage() + instance->memUsage() + instance_weight->memUsage();
+}
+
+std::size_t MapGrids::memory_bytes() const {
+  return core_memory_bytes() + (color ? color->memUsage() : 0);
+}
+
+}  // namespace pvdb

@@ -1,0 +1,52 @@
+#pragma once
+// The map's storage: OpenVDB grids sharing one topology and one transform. Voxel centres sit at
+// integer index coordinates (world = voxel_size * ijk). A voxel is observed iff its weight > 0;
+// observed voxels are active in every grid, unobserved ones hold the background values.
+// Include only from .cpp files: this pulls in OpenVDB's core headers.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <openvdb/openvdb.h>
+
+namespace pvdb {
+
+struct MapSettings {
+  double voxel_size = 0.05;
+  double truncation = 0.15;  // metres; tsdf background is +truncation
+  bool with_color = true;
+};
+
+// Leaf pointers of every grid at one origin: the unit of parallel work.
+struct LeafSet {
+  openvdb::FloatTree::LeafNodeType* tsdf = nullptr;
+  openvdb::FloatTree::LeafNodeType* weight = nullptr;
+  openvdb::Int32Tree::LeafNodeType* instance = nullptr;
+  openvdb::FloatTree::LeafNodeType* instance_weight = nullptr;
+  openvdb::Vec3STree::LeafNodeType* color = nullptr;  // null when the map has no colour
+};
+
+struct MapGrids {
+  MapSettings settings;
+  openvdb::FloatGrid::Ptr tsdf, weight, instance_weight;
+  openvdb::Int32Grid::Ptr instance;
+  openvdb::Vec3SGrid::Ptr color;  // null when settings.with_color is false
+
+  // Empty grids named tsdf, weight, instance, instance_weight (+ color) with one transform.
+  static MapGrids create(const MapSettings& settings);
+
+  // Creates the leaves at these origins (multiples of 8) in every grid, serially; returns their
+  // leaf pointers in the order given. Existing leaves are returned as they are.
+  std::vector<LeafSet> touch_leaves(const std::vector<openvdb::Coord>& origins);
+
+  // Leaf pointers of every allocated leaf, ordered by origin (deterministic).
+  std::vector<LeafSet> all_leaves();
+
+  std::size_t leaf_count() const;
+  std::size_t observed_voxel_count() const;  // active voxels
+  // Bytes held by the four core grids (tsdf, weight, instance, instance_weight), and with colour.
+  std::size_t core_memory_bytes() const;
+  std::size_t memory_bytes() const;
+};
+
+}  // namespace pvdb

@@ -1,0 +1,18 @@
+#pragma once
+// Image decoding with checked sizes and types; every failure is an InputError naming the file.
+#include <string>
+
+#include <opencv2/core.hpp>
+
+namespace pvdb {
+
+// uint16 millimetre depth PNG -> CV_32F metres; 0 and 65535 (7-Scenes' invalid) become 0.
+cv::Mat read_depth_mm(const std::string& path, int expected_width = 0, int expected_height = 0);
+
+// 8-bit colour image -> CV_8UC3 in RGB order.
+cv::Mat read_color_rgb(const std::string& path);
+
+// A label image read unchanged (8/16-bit single channel or 8-bit 3-channel RGB order).
+cv::Mat read_label_image(const std::string& path);
+
+}  // namespace pvdb

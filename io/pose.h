@@ -1,0 +1,26 @@
+#pragma once
+// Camera-to-world poses as 4x4 text matrices (one row per line, ScanNet and 7-Scenes layout).
+#include <string>
+
+#include <Eigen/Core>
+
+namespace pvdb {
+
+enum class PoseStatus { kValid, kNonFinite, kNonRigid };
+
+struct Pose {
+  Eigen::Matrix4d camera_to_world = Eigen::Matrix4d::Identity();
+  PoseStatus status = PoseStatus::kValid;
+};
+
+// Reads 16 numbers (inf/nan accepted and reported through status, as ScanNet marks lost
+// tracking with -inf). Throws InputError naming the file when it is missing or not 16 numbers.
+Pose read_pose(const std::string& path);
+
+// Parses whitespace separated numbers of a text file; strtod semantics, so "-inf" and "nan" parse.
+// Throws InputError naming the file when it is missing or holds a token that is not a number.
+std::vector<double> read_numbers(const std::string& path);
+
+const char* to_string(PoseStatus status);
+
+}  // namespace pvdb

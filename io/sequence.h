@@ -1,0 +1,59 @@
+#pragma once
+// Posed RGB-D sequences on disk. Two layouts, detected from the files present:
+//  - ScanNet export: color/N.jpg, depth/N.png, pose/N.txt, intrinsic/intrinsic_{depth,color}.txt
+//  - 7-Scenes / 3DMatch: frame-%06d.{color.jpg,depth.png,pose.txt}, camera-intrinsics.txt
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "io/camera.h"
+#include "io/pose.h"
+
+namespace pvdb {
+
+enum class SequenceLayout { kScanNet, kSevenScenes };
+
+struct FrameData {
+  int number = 0;     // the frame number in the file names
+  cv::Mat depth;      // CV_32F metres, 0 = invalid, on the depth camera's grid
+  cv::Mat color;      // CV_8UC3 RGB resampled onto the depth grid; empty when not loaded
+  Pose pose;          // camera-to-world
+};
+
+class Sequence {
+ public:
+  // Opens `dir`, detects its layout, lists frame numbers (sorted; gaps allowed) and reads the
+  // intrinsics. Throws InputError for a missing directory, unknown layout or missing intrinsics.
+  static Sequence open(const std::filesystem::path& dir);
+
+  SequenceLayout layout() const { return layout_; }
+  const std::filesystem::path& root() const { return root_; }
+  std::size_t size() const { return numbers_.size(); }
+  int frame_number(std::size_t i) const { return numbers_.at(i); }
+  // Depth intrinsics with the depth image size (known once the first frame has been read).
+  const Intrinsics& depth_intrinsics() const { return depth_k_; }
+  // Colour intrinsics; width/height are 0 until a colour image has been read.
+  const Intrinsics& color_intrinsics() const { return color_k_; }
+
+  std::filesystem::path depth_path(int number) const;
+  std::filesystem::path color_path(int number) const;
+  std::filesystem::path pose_path(int number) const;
+
+  // Reads frame i. Throws InputError naming the file for missing/corrupt images, a depth image of
+  // a different size than the sequence's, or a malformed pose; non-finite poses are reported in
+  // FrameData::pose.status, not thrown.
+  FrameData load(std::size_t i, bool with_color);
+
+ private:
+  SequenceLayout layout_ = SequenceLayout::kScanNet;
+  std::filesystem::path root_;
+  std::vector<int> numbers_;
+  Intrinsics depth_k_, color_k_;
+  cv::Mat color_map_x_, color_map_y_;  // depth pixel -> colour pixel, built on first use
+};
+
+}  // namespace pvdb

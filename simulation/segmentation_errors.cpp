@@ -1,0 +1,210 @@
+#include "simulation/segmentation_errors.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <set>
+
+namespace pvdb::sim {
+
+namespace {
+
+// Classes a segmenter plausibly confuses (nyu40 ids); others swap to a random thing class.
+int confusable(int category, const CategorySet& categories, Rng& rng) {
+  static const std::map<int, std::vector<int>> partners = {
+      {3, {10, 12, 39}}, {4, {6}},  {5, {6, 39}},  {6, {5, 4}},   {7, {14, 12}}, {8, {16, 3}},
+      {9, {11, 16}},     {10, {3}}, {11, {9}},     {12, {7, 3}},  {14, {7}},     {16, {9, 8}},
+      {24, {3}},         {28, {16}}, {33, {34}},   {34, {33, 36}}, {36, {34}},   {39, {3, 5}}};
+  std::vector<int> options;
+  const auto it = partners.find(category);
+  if (it != partners.end()) {
+    for (int c : it->second) {
+      if (categories.find(c) && categories.find(c)->is_thing) options.push_back(c);
+    }
+  }
+  if (options.empty()) {
+    for (const Category& c : categories.all()) {
+      if (c.is_thing && c.id != category) options.push_back(c.id);
+    }
+  }
+  return options.empty() ? category : options[rng.integer(0, static_cast<int>(options.size()) - 1)];
+}
+
+int find(std::vector<int>& parent, int x) {
+  while (parent[x] != x) x = parent[x] = parent[parent[x]];
+  return x;
+}
+
+}  // namespace
+
+PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>& object_category,
+                               const CategorySet& categories, double strength, Rng& rng) {
+  const int rows = object_map.rows, cols = object_map.cols;
+  const double image_area = static_cast<double>(rows) * cols;
+  const int objects = static_cast<int>(object_category.size());
+
+  // Proto segments: one per thing object, one per stuff class; -1 = void.
+  std::vector<int> proto_of_object(objects, -1);
+  std::vector<int> proto_category;
+  std::vector<bool> proto_thing;
+  std::map<int, int> stuff_proto;
+  for (int o = 0; o < objects; ++o) {
+    const Category* c = categories.find(object_category[o]);
+    if (!c) continue;
+    if (c->is_thing) {
+      proto_of_object[o] = static_cast<int>(proto_category.size());
+      proto_category.push_back(c->id);
+      proto_thing.push_back(true);
+    } else {
+      auto [it, added] = stuff_proto.emplace(c->id, static_cast<int>(proto_category.size()));
+      if (added) proto_category.push_back(c->id), proto_thing.push_back(false);
+      proto_of_object[o] = it->second;
+    }
+  }
+  const int protos = static_cast<int>(proto_category.size());
+
+  // Under-segmentation: union touching same-class thing objects.
+  std::vector<int> parent(protos);
+  std::iota(parent.begin(), parent.end(), 0);
+  std::set<std::pair<int, int>> touching;
+  auto proto_at = [&](int v, int u) {
+    const int o = object_map.ptr<std::int32_t>(v)[u];
+    return o >= 0 && o < objects ? proto_of_object[o] : -1;
+  };
+  for (int v = 0; v < rows; ++v) {
+    for (int u = 0; u < cols; ++u) {
+      const int a = proto_at(v, u);
+      if (a < 0 || !proto_thing[a]) continue;
+      for (const auto& [dv, du] : {std::pair{0, 1}, std::pair{1, 0}}) {
+        if (v + dv >= rows || u + du >= cols) continue;
+        const int b = proto_at(v + dv, u + du);
+        if (b >= 0 && b != a && proto_thing[b] && proto_category[a] == proto_category[b]) {
+          touching.insert({std::min(a, b), std::max(a, b)});
+        }
+      }
+    }
+  }
+  for (const auto& [a, b] : touching) {
+    if (rng.chance(0.4 * strength)) parent[find(parent, a)] = find(parent, b);
+  }
+
+  // Segment per pixel after merging, with areas, centroids and second moments.
+  cv::Mat seg(rows, cols, CV_32S, cv::Scalar(-1));
+  std::vector<double> area(protos, 0), sx(protos, 0), sy(protos, 0), sxx(protos, 0), syy(protos, 0), sxy(protos, 0);
+  for (int v = 0; v < rows; ++v) {
+    std::int32_t* out = seg.ptr<std::int32_t>(v);
+    for (int u = 0; u < cols; ++u) {
+      const int p = proto_at(v, u);
+      if (p < 0) continue;
+      const int s = find(parent, p);
+      out[u] = s;
+      area[s] += 1, sx[s] += u, sy[s] += v, sxx[s] += double(u) * u, syy[s] += double(v) * v, sxy[s] += double(u) * v;
+    }
+  }
+
+  // Per segment: missed, class, split direction. Segments are visited in index order.
+  struct Decision {
+    bool missed = false;
+    int category = 0;
+    bool split = false;
+    double cx = 0, cy = 0, ax = 0, ay = 0;
+    int second = -1;  // index of the split-off half
+  };
+  std::vector<Decision> decision(protos);
+  int next_index = protos;
+  for (int s = 0; s < protos; ++s) {
+    Decision& d = decision[s];
+    d.category = proto_category[s];
+    if (find(parent, s) != s || area[s] == 0) continue;
+    const bool thing = proto_thing[s];
+    const double p_miss = strength * (0.05 + 0.6 * std::exp(-area[s] / (0.004 * image_area)));
+    const bool missed = rng.chance(p_miss);
+    const bool swapped = rng.chance(0.12 * strength);
+    const bool split = rng.chance(0.15 * strength);
+    if (!thing) continue;
+    d.missed = missed;
+    if (swapped) d.category = confusable(d.category, categories, rng);
+    if (split && area[s] >= 0.01 * image_area) {
+      d.split = true;
+      d.cx = sx[s] / area[s], d.cy = sy[s] / area[s];
+      const double cxx = sxx[s] / area[s] - d.cx * d.cx, cyy = syy[s] / area[s] - d.cy * d.cy;
+      const double cxy = sxy[s] / area[s] - d.cx * d.cy;
+      const double angle = 0.5 * std::atan2(2 * cxy, cxx - cyy);  // major axis
+      d.ax = std::cos(angle), d.ay = std::sin(angle);
+      d.second = next_index++;
+    }
+  }
+  // Final segment index per pixel (-1 void).
+  cv::Mat label(rows, cols, CV_32S, cv::Scalar(-1));
+  for (int v = 0; v < rows; ++v) {
+    const std::int32_t* in = seg.ptr<std::int32_t>(v);
+    std::int32_t* out = label.ptr<std::int32_t>(v);
+    for (int u = 0; u < cols; ++u) {
+      if (in[u] < 0) continue;
+      const Decision& d = decision[in[u]];
+      if (d.missed) continue;
+      out[u] = d.split && (u - d.cx) * d.ax + (v - d.cy) * d.ay > 0 ? d.second : in[u];
+    }
+  }
+  // Boundary jitter: sample the labels through a smooth random displacement field.
+  const double radius = 4.0 * strength;
+  const int grid = 24;
+  const int gw = cols / grid + 2, gh = rows / grid + 2;
+  std::vector<double> fx(gw * gh), fy(gw * gh);
+  for (int k = 0; k < gw * gh; ++k) {
+    fx[k] = rng.uniform(-radius, radius);
+    fy[k] = rng.uniform(-radius, radius);
+  }
+  cv::Mat jittered = label;
+  if (radius > 0) {
+    jittered = cv::Mat(rows, cols, CV_32S);
+    for (int v = 0; v < rows; ++v) {
+      const int j = v / grid;
+      const double b = double(v % grid) / grid;
+      std::int32_t* out = jittered.ptr<std::int32_t>(v);
+      for (int u = 0; u < cols; ++u) {
+        const int i = u / grid;
+        const double a = double(u % grid) / grid;
+        auto lerp = [&](const std::vector<double>& f) {
+          return (1 - b) * ((1 - a) * f[j * gw + i] + a * f[j * gw + i + 1]) +
+                 b * ((1 - a) * f[(j + 1) * gw + i] + a * f[(j + 1) * gw + i + 1]);
+        };
+        const int su = std::clamp(static_cast<int>(std::lround(u + lerp(fx))), 0, cols - 1);
+        const int sv = std::clamp(static_cast<int>(std::lround(v + lerp(fy))), 0, rows - 1);
+        out[u] = label.ptr<std::int32_t>(sv)[su];
+      }
+    }
+  }
+  // Random ids and areas.
+  std::vector<int> final_area(next_index, 0);
+  for (int v = 0; v < rows; ++v) {
+    const std::int32_t* in = jittered.ptr<std::int32_t>(v);
+    for (int u = 0; u < cols; ++u) {
+      if (in[u] >= 0) ++final_area[in[u]];
+    }
+  }
+  std::vector<std::uint32_t> id_of(next_index, 0);
+  std::set<std::uint32_t> used;
+  PanopticImage result;
+  for (int s = 0; s < next_index; ++s) {
+    if (final_area[s] == 0) continue;
+    std::uint32_t id;
+    do {
+      id = rng.bits() & 0xFFFFFFu;
+    } while (id == 0 || used.count(id));
+    used.insert(id);
+    id_of[s] = id;
+    const int origin = s < protos ? s : static_cast<int>(std::find_if(decision.begin(), decision.end(), [&](const Decision& d) { return d.second == s; }) - decision.begin());
+    result.segments.push_back({id, decision[origin].category, static_cast<bool>(proto_thing[origin]), final_area[s]});
+  }
+  result.ids = cv::Mat(rows, cols, CV_32S, cv::Scalar(0));
+  for (int v = 0; v < rows; ++v) {
+    const std::int32_t* in = jittered.ptr<std::int32_t>(v);
+    std::int32_t* out = result.ids.ptr<std::int32_t>(v);
+    for (int u = 0; u < cols; ++u) out[u] = in[u] >= 0 ? static_cast<std::int32_t>(id_of[in[u]]) : 0;
+  }
+  return result;
+}
+
+}  // namespace pvdb::sim

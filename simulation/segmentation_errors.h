@@ -1,0 +1,39 @@
+#pragma once
+// A model of a 2D panoptic segmenter's output, made from exact per-pixel object labels. At
+// strength 0 the output is the exact panoptic labelling (one segment per visible thing object,
+// one per stuff class present); at strength s > 0, independently per frame:
+//  - touching objects of the same thing class merge (under-segmentation), p = 0.4 s per pair;
+//  - thing segments are missed, p = s (0.05 + 0.6 exp(-area / (0.004 image area))): small
+//    objects far more often;
+//  - thing segments take a confusable class (chair <-> sofa, table <-> desk, ...), p = 0.12 s;
+//  - large thing segments split in two across their major axis (over-segmentation), p = 0.15 s;
+//  - boundaries shift by a smooth random field of up to 4 s pixels;
+// and segment ids are random 24-bit numbers in every frame, as nothing links them across frames.
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "io/categories.h"
+#include "simulation/random.h"
+
+namespace pvdb::sim {
+
+struct PanopticSegment {
+  std::uint32_t id = 0;  // 1 .. 2^24 - 1, unique within the frame
+  int category = 0;
+  bool is_thing = true;
+  int area = 0;  // pixels
+};
+
+struct PanopticImage {
+  cv::Mat ids;  // CV_32S segment id per pixel, 0 = void
+  std::vector<PanopticSegment> segments;
+};
+
+// object_map: CV_32S object index per pixel, -1 none. object_category: category id of each
+// object in `categories`; objects whose category is not in the set are void.
+PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>& object_category,
+                               const CategorySet& categories, double strength, Rng& rng);
+
+}  // namespace pvdb::sim

@@ -1,0 +1,232 @@
+// Whole sequences: byte-identical output for a seed whatever the thread count, exact panoptic
+// labels at error strength 0, a camera path that stays clear of objects, and ground truth that
+// round-trips through the ScanNet readers.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <tbb/global_control.h>
+
+#include "io/error.h"
+#include "io/image.h"
+#include "io/label_table.h"
+#include "io/scannet_gt.h"
+#include "simulation/camera_path.h"
+#include "simulation/procedural.h"
+#include "simulation/rasterizer.h"
+#include "simulation/segmentation_errors.h"
+#include "simulation/simulate.h"
+
+using namespace pvdb;
+using namespace pvdb::sim;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("pvdb_test_simulation_" + name);
+  fs::remove_all(p);
+  return p;
+}
+
+std::map<std::string, std::string> read_tree(const fs::path& root) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(root)) {
+    if (!e.is_regular_file()) continue;
+    std::ifstream in(e.path(), std::ios::binary);
+    std::ostringstream s;
+    s << in.rdbuf();
+    files[fs::relative(e.path(), root).string()] = s.str();
+  }
+  return files;
+}
+
+SimulationOptions small(const fs::path& out, std::uint64_t seed) {
+  SimulationOptions o;
+  o.out = out;
+  o.seed = seed;
+  o.frames = 6;
+  o.width = 80;
+  o.height = 60;
+  return o;
+}
+
+double box_distance(const Eigen::AlignedBox3d& box, const Eigen::Vector3d& p) {
+  return (p - p.cwiseMax(box.min()).cwiseMin(box.max())).norm();
+}
+
+}  // namespace
+
+TEST_CASE("a seed gives byte-identical sequences, whatever the thread count", "[sequence]") {
+  const Scene scene = generate_scene(5, SceneSize::kRoom, "sim_room_5");
+  const fs::path a = scratch("a"), b = scratch("b"), c = scratch("c");
+  {
+    tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+    simulate(scene, small(a, 5));
+  }
+  {
+    tbb::global_control two(tbb::global_control::max_allowed_parallelism, 2);
+    simulate(generate_scene(5, SceneSize::kRoom, "sim_room_5"), small(b, 5));
+  }
+  simulate(generate_scene(6, SceneSize::kRoom, "sim_room_5"), small(c, 6));
+  const auto fa = read_tree(a), fb = read_tree(b), fc = read_tree(c);
+  CHECK(fa.size() == 6 * 7 + 4 + 5);  // 7 files per frame, 4 intrinsics, 5 scene files
+  CHECK(fa.count("sim_room_5_vh_clean_2.ply") == 1);
+  CHECK(fa == fb);
+  CHECK(fa != fc);
+  for (const fs::path& p : {a, b, c}) fs::remove_all(p);
+}
+
+TEST_CASE("the segmentation model at strength 0 gives the exact panoptic labels", "[sequence]") {
+  const Scene scene = generate_scene(2, SceneSize::kRoom, "s");
+  CameraPathOptions po;
+  po.frames = 8;
+  po.seed = 2;
+  const auto poses = generate_camera_path(scene, po);
+  const CategorySet categories = CategorySet::scannet20();
+  std::vector<int> category;
+  for (const SceneObject& o : scene.objects) category.push_back(o.category);
+  bool strong_differs = false;
+  for (std::size_t f = 0; f < poses.size(); ++f) {
+    Camera camera;
+    camera.intrinsics = {60, 60, 39.5, 29.5, 80, 60};
+    camera.camera_to_world = poses[f];
+    const RenderBuffers r = render_scene(scene, camera);
+    cv::Mat objects(60, 80, CV_32S);
+    for (int v = 0; v < 60; ++v) {
+      for (int u = 0; u < 80; ++u) {
+        const int face = r.face.at<int>(v, u);
+        objects.at<int>(v, u) = face >= 0 ? scene.face_object[face] : -1;
+      }
+    }
+    Rng rng(static_cast<std::uint32_t>(f));
+    const PanopticImage p = predict_panoptic(objects, category, categories, 0.0, rng);
+    std::map<std::uint32_t, const PanopticSegment*> by_id;
+    for (const PanopticSegment& s : p.segments) by_id[s.id] = &s;
+    REQUIRE(by_id.size() == p.segments.size());
+    // Each thing object <-> one segment; each stuff class <-> one segment; areas match.
+    std::map<int, std::set<std::uint32_t>> segments_of_key;
+    std::map<std::uint32_t, std::set<int>> keys_of_segment;
+    std::map<std::uint32_t, int> area;
+    for (int v = 0; v < 60; ++v) {
+      for (int u = 0; u < 80; ++u) {
+        const int o = objects.at<int>(v, u);
+        const std::uint32_t id = static_cast<std::uint32_t>(p.ids.at<int>(v, u));
+        if (o < 0) {
+          REQUIRE(id == 0);
+          continue;
+        }
+        REQUIRE(id != 0);
+        REQUIRE(by_id.count(id));
+        const PanopticSegment& s = *by_id[id];
+        REQUIRE(s.category == category[o]);
+        REQUIRE(s.is_thing == categories.find(category[o])->is_thing);
+        const int key = s.is_thing ? o : -category[o];
+        segments_of_key[key].insert(id);
+        keys_of_segment[id].insert(key);
+        ++area[id];
+      }
+    }
+    for (const auto& [key, ids] : segments_of_key) CHECK(ids.size() == 1);
+    for (const auto& [id, keys] : keys_of_segment) CHECK(keys.size() == 1);
+    for (const PanopticSegment& s : p.segments) CHECK(area[s.id] == s.area);
+    Rng strong_rng(static_cast<std::uint32_t>(f));
+    const PanopticImage q = predict_panoptic(objects, category, categories, 1.0, strong_rng);
+    strong_differs = strong_differs || q.segments.size() != p.segments.size() ||
+                     cv::countNonZero(q.ids != p.ids) > 0;
+  }
+  CHECK(strong_differs);
+}
+
+TEST_CASE("the camera path stays in free space, at hand-held height, moving smoothly", "[sequence]") {
+  for (const SceneSize size : {SceneSize::kRoom, SceneSize::kApartment}) {
+    const Scene scene = generate_scene(11, size, "s");
+    CameraPathOptions po;
+    po.frames = 150;
+    po.seed = 11;
+    const auto poses = generate_camera_path(scene, po);
+    REQUIRE(poses.size() == 150);
+    double worst = 1e9, longest_step = 0;
+    for (std::size_t f = 0; f < poses.size(); ++f) {
+      const Eigen::Vector3d c = poses[f].block<3, 1>(0, 3);
+      CHECK(c.z() >= 1.4 - 1e-9);
+      CHECK(c.z() <= 1.7 + 1e-9);
+      bool in_room = false;
+      for (const auto& room : scene.rooms) in_room = in_room || room.exteriorDistance(c.head<2>()) < 0.13;
+      CHECK(in_room);
+      for (const SceneObject& o : scene.objects) worst = std::min(worst, box_distance(o.bounds, c));
+      const Eigen::Matrix3d r = poses[f].block<3, 3>(0, 0);
+      CHECK((r.transpose() * r - Eigen::Matrix3d::Identity()).norm() < 1e-9);
+      CHECK(r.determinant() == Approx(1.0));
+      if (f) longest_step = std::max(longest_step, (c - poses[f - 1].block<3, 1>(0, 3)).norm());
+    }
+    INFO("size " << to_string(size));
+    CHECK(worst >= 0.3);
+    CHECK(longest_step < 0.25);
+    // Nothing is ever nearer the camera than the clearance.
+    for (std::size_t f = 0; f < poses.size(); f += 10) {
+      Camera camera;
+      camera.intrinsics = {60, 60, 39.5, 29.5, 80, 60};
+      camera.camera_to_world = poses[f];
+      const cv::Mat d = render_scene(scene, camera).depth;
+      double lo, hi;
+      cv::minMaxLoc(d, &lo, &hi, nullptr, nullptr, d > 0);
+      CHECK(lo > 0.3);
+    }
+  }
+}
+
+TEST_CASE("the ground truth round-trips through the ScanNet readers", "[sequence]") {
+  const fs::path out = scratch("gt");
+  const Scene scene = generate_scene(4, SceneSize::kRoom, "sim_room_4");
+  SimulationOptions o = small(out, 4);
+  o.frames = 12;
+  const SimulationSummary s = simulate(scene, o);
+  const LabelTable table = read_label_table(out / "labels.combined.tsv");
+  CHECK(table.version() == LabelTableVersion::kV2);
+  CHECK(table.nyu40_of_name("office chair") == 5);
+  const ScanNetScene gt = read_scannet_gt(out, "sim_room_4", table);
+  REQUIRE(gt.mesh.vertices.size() == s.gt_vertices);
+  REQUIRE(gt.mesh.faces.size() == s.gt_faces);
+  REQUIRE(gt.mesh.labels.size() == s.gt_vertices);
+  std::set<int> classes;
+  for (int l : gt.mesh.labels) classes.insert(l);
+  CHECK(classes.count(0) == 0);  // every simulated vertex is labelled
+  CHECK(classes.count(1) == 1);
+  CHECK(classes.count(2) == 1);
+  CHECK(classes.size() >= 4);
+  // Each frame's label and instance images agree with the GT objects: a pixel's raw id maps to
+  // the nyu40 class of the object named by its instance id.
+  std::map<int, int> class_of_object;
+  for (const SceneObject& obj : scene.objects) class_of_object[static_cast<int>(&obj - scene.objects.data()) + 1] = obj.category;
+  const cv::Mat label = read_label_image((out / "label-filt" / "3.png").string());
+  const cv::Mat instance = read_label_image((out / "instance-filt" / "3.png").string());
+  REQUIRE(label.type() == CV_16U);
+  REQUIRE(instance.type() == CV_8U);
+  int labelled = 0;
+  for (int v = 0; v < label.rows; ++v) {
+    for (int u = 0; u < label.cols; ++u) {
+      const int raw = label.at<std::uint16_t>(v, u), inst = instance.at<std::uint8_t>(v, u);
+      REQUIRE((raw == 0) == (inst == 0));
+      if (!inst) continue;
+      CHECK(table.nyu40_of_id(raw) == class_of_object[inst]);
+      ++labelled;
+    }
+  }
+  CHECK(labelled > static_cast<int>(label.total() / 2));
+  fs::remove_all(out);
+}
+
+TEST_CASE("bad options and unwritable output are reported as input errors", "[sequence]") {
+  CHECK_THROWS_AS(parse_scene_size("house"), InputError);
+  const Scene scene = generate_scene(1, SceneSize::kRoom, "s");
+  SimulationOptions o = small("/proc/pvdb_cannot_write_here", 1);
+  CHECK_THROWS_AS(simulate(scene, o), InputError);
+  o = small(scratch("bad"), 1);
+  o.frames = 0;
+  CHECK_THROWS_AS(simulate(scene, o), InputError);
+}
