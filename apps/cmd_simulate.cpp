@@ -38,10 +38,12 @@ void add_simulate_command(CLI::App& app) {
                   "Strength of the predicted-segmentation error model (0 = exact labels)");
   cmd->add_option("--name", args->name,
                   "Scene name of the ground-truth files (default sim_SIZE_SEED, or --scene)");
-  cmd->add_option("--mesh-gt", args->mesh_gt,
-                  "Render a labelled ScanNet GT mesh from this folder instead of a procedural scene");
+  cmd->add_option(
+      "--mesh-gt", args->mesh_gt,
+      "Render a labelled ScanNet GT mesh from this folder instead of a procedural scene");
   cmd->add_option("--scene", args->scene, "ScanNet scene name for --mesh-gt (e.g. scene0000_00)");
-  cmd->add_option("--label-map", args->label_map, "ScanNet label table (v1 or v2 TSV) for --mesh-gt");
+  cmd->add_option("--label-map", args->label_map,
+                  "ScanNet label table (v1 or v2 TSV) for --mesh-gt");
   cmd->callback([args]() {
     sim::SimulationOptions options = args->options;
     options.noise = !args->no_noise;

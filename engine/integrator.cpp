@@ -94,35 +94,79 @@ std::vector<Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& gr
   const Intrinsics& k = frame.k;
   const Eigen::Vector3d origin_q = cam.t / vs;
   tbb::enumerable_thread_specific<CellCollector> collectors;
-  tbb::parallel_for(tbb::blocked_range<int>(0, frame.depth.rows), [&](const auto& rows) {
+  // Work in blocks of kBlock x kBlock pixels. A block whose depths lie within one truncation of
+  // each other is covered at once: every leaf cell touching the bounding box of its frustum
+  // piece [min - truncation, max + truncation] (conservative; leaves that stay empty are pruned
+  // after integration). Blocks straddling a depth edge fall back to one ray walk per pixel.
+  constexpr int kBlock = 8;
+  const int blocks_x = (frame.depth.cols + kBlock - 1) / kBlock;
+  const int blocks_y = (frame.depth.rows + kBlock - 1) / kBlock;
+  auto point_q = [&](double u, double v, double depth) {
+    const Eigen::Vector3d ray((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
+    return Eigen::Vector3d(origin_q + cam.R * ray * (depth / vs));
+  };
+  tbb::parallel_for(tbb::blocked_range<int>(0, blocks_x * blocks_y), [&](const auto& range) {
     CellCollector& out = collectors.local();
     auto exists = grids.tsdf->getConstAccessor();
-    for (int v = rows.begin(); v != rows.end(); ++v) {
-      const float* drow = frame.depth.ptr<float>(v);
-      for (int u = 0; u < frame.depth.cols; ++u) {
-        const double d = drow[u];
-        if (!(d > 0)) continue;
-        const Eigen::Vector3d ray((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
-        const Eigen::Vector3d ray_w = cam.R * ray;
-        const double near = std::max(d - trunc, 1e-3), far = d + trunc;
-        const Eigen::Vector3d a = origin_q + ray_w * (near / vs), b = origin_q + ray_w * (far / vs);
-        const double footprint = far / std::min(k.fx, k.fy);  // pixel width at the far end
-        if (footprint <= vs) {
-          walk_leaf_cells(a, b, [&](const Coord& c) { out.add(c); });
-        } else {
-          // Coarse input: voxels up to half a pixel off the ray project onto it; cover them.
-          const double r = 0.5 * footprint / vs + 0.5;
-          const Eigen::Vector3d lo = a.cwiseMin(b).array() - r, hi = a.cwiseMax(b).array() + r;
-          const Coord cl = leaf_of(lo), ch = leaf_of(hi);
-          for (int x = cl.x(); x <= ch.x(); ++x)
-            for (int y = cl.y(); y <= ch.y(); ++y)
-              for (int z = cl.z(); z <= ch.z(); ++z) out.add(Coord(x, y, z));
+    for (int b = range.begin(); b != range.end(); ++b) {
+      const int u0 = (b % blocks_x) * kBlock, v0 = (b / blocks_x) * kBlock;
+      const int u1 = std::min(u0 + kBlock, frame.depth.cols), v1 = std::min(v0 + kBlock, frame.depth.rows);
+      float dmin = std::numeric_limits<float>::max(), dmax = 0;
+      for (int v = v0; v < v1; ++v) {
+        const float* drow = frame.depth.ptr<float>(v);
+        for (int u = u0; u < u1; ++u)
+          if (drow[u] > 0) dmin = std::min(dmin, drow[u]), dmax = std::max(dmax, drow[u]);
+      }
+      if (dmax == 0) continue;
+      if (dmax - dmin <= trunc) {
+        const double near = std::max(dmin - trunc, 1e-3), far = dmax + trunc;
+        Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::max());
+        Eigen::Vector3d hi = -lo;
+        for (double depth : {near, far})
+          for (double cu : {u0 - 0.5, u1 - 0.5})
+            for (double cv : {v0 - 0.5, v1 - 0.5}) {
+              const Eigen::Vector3d q = point_q(cu, cv, depth);
+              lo = lo.cwiseMin(q);
+              hi = hi.cwiseMax(q);
+            }
+        // Voxel centres within half a voxel of the box may project into the block.
+        const Coord cl = leaf_of(lo.array() - 0.5), ch = leaf_of(hi.array() + 0.5);
+        for (int x = cl.x(); x <= ch.x(); ++x)
+          for (int y = cl.y(); y <= ch.y(); ++y)
+            for (int z = cl.z(); z <= ch.z(); ++z) out.add(Coord(x, y, z));
+      } else {
+        for (int v = v0; v < v1; ++v) {
+          const float* drow = frame.depth.ptr<float>(v);
+          for (int u = u0; u < u1; ++u) {
+            const double d = drow[u];
+            if (!(d > 0)) continue;
+            const double near = std::max(d - trunc, 1e-3), far = d + trunc;
+            const Eigen::Vector3d a = point_q(u, v, near), bq = point_q(u, v, far);
+            const double footprint = far / std::min(k.fx, k.fy);  // pixel width at the far end
+            if (footprint <= vs) {
+              walk_leaf_cells(a, bq, [&](const Coord& c) { out.add(c); });
+            } else {
+              // Coarse input: voxels up to half a pixel off the ray project onto it; cover them.
+              const double r = 0.5 * footprint / vs + 0.5;
+              const Eigen::Vector3d lo = a.cwiseMin(bq).array() - r, hi = a.cwiseMax(bq).array() + r;
+              const Coord cl = leaf_of(lo), ch = leaf_of(hi);
+              for (int x = cl.x(); x <= ch.x(); ++x)
+                for (int y = cl.y(); y <= ch.y(); ++y)
+                  for (int z = cl.z(); z <= ch.z(); ++z) out.add(Coord(x, y, z));
+            }
+          }
         }
-        if (options.carve && u % options.carve_stride == 0 && v % options.carve_stride == 0 &&
-            near > trunc) {
-          walk_leaf_cells(origin_q, a, [&](const Coord& c) {
-            if (exists.probeConstLeaf(origin_of_cell(c))) out.add(c);
-          });
+      }
+      if (options.carve) {
+        for (int v = v0; v < v1; v += options.carve_stride) {
+          const float* drow = frame.depth.ptr<float>(v);
+          for (int u = u0; u < u1; u += options.carve_stride) {
+            const double near = drow[u] - trunc;
+            if (!(near > trunc)) continue;
+            walk_leaf_cells(origin_q, point_q(u, v, near), [&](const Coord& c) {
+              if (exists.probeConstLeaf(origin_of_cell(c))) out.add(c);
+            });
+          }
         }
       }
     }

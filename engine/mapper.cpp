@@ -157,14 +157,18 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   io.max_weight = o.max_weight;
   io.carve = o.carve;
   const std::vector<openvdb::Coord> origins = band_leaf_origins(frame, m.grids, io);
-  const std::vector<LeafSet> leaves = m.grids.touch_leaves(origins);
+  std::vector<openvdb::Coord> created;
+  const std::vector<LeafSet> leaves = m.grids.touch_leaves(origins, &created);
   stats.band_leaves = leaves.size();
   stats.band_ms = ms_since(t0);
 
   t0 = std::chrono::steady_clock::now();
   IntegrationResult pass1 = integrate_depth(m.grids, leaves, frame, io, seg ? &labels : nullptr);
   stats.integrate_ms = ms_since(t0);
-  if (!seg) return stats;
+  if (!seg) {
+    stats.band_leaves -= m.grids.prune_unobserved(created);
+    return stats;
+  }
 
   // Associate thing detections; stuff segments take their class's persistent id.
   t0 = std::chrono::steady_clock::now();
@@ -198,6 +202,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   vote_instances(leaves, pass1.voxel_segment, instance_of_segment, 1.0f,
                  o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
   stats.vote_ms = ms_since(t0);
+  stats.band_leaves -= m.grids.prune_unobserved(created);
   return stats;
 }
 

@@ -28,7 +28,8 @@ MapGrids MapGrids::create(const MapSettings& settings) {
   return m;
 }
 
-std::vector<LeafSet> MapGrids::touch_leaves(const std::vector<openvdb::Coord>& origins) {
+std::vector<LeafSet> MapGrids::touch_leaves(const std::vector<openvdb::Coord>& origins,
+                                           std::vector<openvdb::Coord>* created) {
   std::vector<LeafSet> leaves(origins.size());
   auto tsdf_acc = tsdf->getAccessor();
   auto weight_acc = weight->getAccessor();
@@ -37,6 +38,7 @@ std::vector<LeafSet> MapGrids::touch_leaves(const std::vector<openvdb::Coord>& o
   for (std::size_t i = 0; i < origins.size(); ++i) {
     const openvdb::Coord& o = origins[i];
     LeafSet& l = leaves[i];
+    if (created && !tsdf_acc.probeLeaf(o)) created->push_back(o);
     l.tsdf = tsdf_acc.touchLeaf(o);
     l.weight = weight_acc.touchLeaf(o);
     l.instance = instance_acc.touchLeaf(o);
@@ -44,6 +46,22 @@ std::vector<LeafSet> MapGrids::touch_leaves(const std::vector<openvdb::Coord>& o
     if (color) l.color = color->tree().touchLeaf(o);
   }
   return leaves;
+}
+
+std::size_t MapGrids::prune_unobserved(const std::vector<openvdb::Coord>& origins) {
+  std::size_t removed = 0;
+  for (const openvdb::Coord& o : origins) {
+    const auto* leaf = tsdf->tree().probeConstLeaf(o);
+    if (!leaf || !leaf->isEmpty()) continue;
+    delete tsdf->tree().stealNode<openvdb::FloatTree::LeafNodeType>(o, tsdf->background(), false);
+    delete weight->tree().stealNode<openvdb::FloatTree::LeafNodeType>(o, weight->background(), false);
+    delete instance->tree().stealNode<openvdb::Int32Tree::LeafNodeType>(o, instance->background(), false);
+    delete instance_weight->tree().stealNode<openvdb::FloatTree::LeafNodeType>(
+        o, instance_weight->background(), false);
+    if (color) delete color->tree().stealNode<openvdb::Vec3STree::LeafNodeType>(o, color->background(), false);
+    ++removed;
+  }
+  return removed;
 }
 
 std::vector<LeafSet> MapGrids::all_leaves() {

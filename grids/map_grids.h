@@ -36,8 +36,14 @@ struct MapGrids {
   static MapGrids create(const MapSettings& settings);
 
   // Creates the leaves at these origins (multiples of 8) in every grid, serially; returns their
-  // leaf pointers in the order given. Existing leaves are returned as they are.
-  std::vector<LeafSet> touch_leaves(const std::vector<openvdb::Coord>& origins);
+  // leaf pointers in the order given. Existing leaves are returned as they are; when `created`
+  // is given it receives the origins of the leaves this call made.
+  std::vector<LeafSet> touch_leaves(const std::vector<openvdb::Coord>& origins,
+                                    std::vector<openvdb::Coord>* created = nullptr);
+
+  // Removes, from every grid, the leaves at these origins that hold no observed voxel.
+  // Invalidates LeafSet pointers to them. Returns how many were removed.
+  std::size_t prune_unobserved(const std::vector<openvdb::Coord>& origins);
 
   // Leaf pointers of every allocated leaf, ordered by origin (deterministic).
   std::vector<LeafSet> all_leaves();

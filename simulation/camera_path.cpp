@@ -21,7 +21,9 @@ struct FreeSpace {
   std::vector<float> distance;  // approximate distance to the nearest occupied cell (cost only)
 
   int index(int i, int j) const { return j * nx + i; }
-  Eigen::Vector2d centre(int i, int j) const { return origin + kCell * Eigen::Vector2d(i + 0.5, j + 0.5); }
+  Eigen::Vector2d centre(int i, int j) const {
+    return origin + kCell * Eigen::Vector2d(i + 0.5, j + 0.5);
+  }
   bool cell_of(const Eigen::Vector2d& p, int& i, int& j) const {
     i = static_cast<int>(std::floor((p.x() - origin.x()) / kCell));
     j = static_cast<int>(std::floor((p.y() - origin.y()) / kCell));
@@ -43,7 +45,7 @@ FreeSpace build_free_space(const Scene& scene, const CameraPathOptions& o) {
   const std::size_t n = static_cast<std::size_t>(fs.nx) * fs.ny;
   std::vector<std::uint8_t> floor(n, 0), occupied(n, 0);
   const double band_lo = scene.floor_z + o.min_height - o.clearance;
-  const double band_hi = scene.floor_z + o.max_height + o.clearance;
+  const double band_hi = scene.floor_z + o.max_height + o.headroom;
   for (const auto& v : scene.vertices) {
     int i, j;
     if (!fs.cell_of(Eigen::Vector2d(v.x(), v.y()), i, j)) continue;
@@ -84,7 +86,8 @@ FreeSpace build_free_space(const Scene& scene, const CameraPathOptions& o) {
   for (std::size_t k = 0; k < n; ++k) {
     if (!fs.free[k]) fs.distance[k] = 0;
   }
-  const float diag = static_cast<float>(std::sqrt(2.0) * kCell), straight = static_cast<float>(kCell);
+  const float diag = static_cast<float>(std::sqrt(2.0) * kCell),
+              straight = static_cast<float>(kCell);
   for (int pass = 0; pass < 2; ++pass) {
     for (int jj = 0; jj < fs.ny; ++jj) {
       for (int ii = 0; ii < fs.nx; ++ii) {
@@ -224,7 +227,8 @@ std::vector<Eigen::Matrix4d> generate_camera_path(const Scene& scene, const Came
     const Eigen::Vector2d c = room.center();
     const double a = std::max(0.15, room.sizes().x() / 2 - 1.3);
     const double b = std::max(0.15, room.sizes().y() / 2 - 1.3);
-    const int count = std::max(6, static_cast<int>(std::ceil(2 * M_PI * std::sqrt((a * a + b * b) / 2) / 0.8)));
+    const int count =
+        std::max(6, static_cast<int>(std::ceil(2 * M_PI * std::sqrt((a * a + b * b) / 2) / 0.8)));
     std::vector<Eigen::Vector2d> loop;
     for (int k = 0; k < count; ++k) {
       const double t = phase + 2 * M_PI * k / count;
@@ -239,7 +243,8 @@ std::vector<Eigen::Matrix4d> generate_camera_path(const Scene& scene, const Came
     }
     for (std::size_t k = 0; k <= loop.size(); ++k) {
       int cell;
-      if (snap(fs, loop[(start + k) % loop.size()], cell) && (waypoints.empty() || waypoints.back() != cell)) {
+      if (snap(fs, loop[(start + k) % loop.size()], cell) &&
+          (waypoints.empty() || waypoints.back() != cell)) {
         waypoints.push_back(cell);
       }
     }
@@ -300,7 +305,8 @@ std::vector<Eigen::Matrix4d> generate_camera_path(const Scene& scene, const Came
     const double pitch = -0.35 + 0.26 * std::sin(2 * M_PI * s / 2.3 + p_pitch);
     const double roll = 0.05 * std::sin(2 * M_PI * s / 1.7 + p_roll);
     const double z = scene.floor_z + mid + amp * std::sin(2 * M_PI * s / 4.1 + p_height);
-    const Eigen::Vector3d forward(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw), std::sin(pitch));
+    const Eigen::Vector3d forward(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw),
+                                  std::sin(pitch));
     const Eigen::Vector3d right0 = forward.cross(Eigen::Vector3d::UnitZ()).normalized();
     const Eigen::Vector3d down0 = forward.cross(right0);
     const Eigen::Vector3d right = std::cos(roll) * right0 + std::sin(roll) * down0;

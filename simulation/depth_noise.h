@@ -10,7 +10,7 @@ namespace pvdb::sim {
 
 struct DepthNoise {
   double sigma0 = 0.0012, sigma2 = 0.0019, z0 = 0.4;  // metres
-  double min_range = 0.4, max_range = 6.0;           // outside: 0 (invalid)
+  double min_range = 0.4, max_range = 6.0;            // outside: 0 (invalid)
   // A pixel is at a discontinuity when a 4-neighbour has no surface or differs in depth by more
   // than edge_jump + edge_jump_per_metre * z; such pixels are dropped with this probability.
   double edge_jump = 0.05, edge_jump_per_metre = 0.02, edge_drop_probability = 0.8;

@@ -14,7 +14,8 @@ SceneSize parse_scene_size(const std::string& text) {
   if (text == "room") return SceneSize::kRoom;
   if (text == "apartment") return SceneSize::kApartment;
   if (text == "floor") return SceneSize::kFloor;
-  throw InputError("--size", "unknown scene size '" + text + "' (expected room, apartment or floor)");
+  throw InputError("--size",
+                   "unknown scene size '" + text + "' (expected room, apartment or floor)");
 }
 
 const char* to_string(SceneSize size) {
@@ -30,15 +31,17 @@ const char* to_string(SceneSize size) {
 }
 
 const std::vector<RawCategory>& raw_categories() {
-  static const std::vector<RawCategory> table = {
-      {1, "wall", 1},           {2, "floor", 2},      {3, "cabinet", 3},
-      {4, "kitchen cabinet", 3}, {5, "bed", 4},        {6, "chair", 5},
-      {7, "office chair", 5},   {8, "sofa", 6},       {9, "table", 7},
-      {10, "dining table", 7},  {11, "door", 8},      {12, "window", 9},
-      {13, "bookshelf", 10},    {14, "picture", 11},  {15, "counter", 12},
-      {16, "desk", 14},         {17, "curtain", 16},  {18, "refrigerator", 24},
-      {19, "toilet", 33},       {20, "sink", 34},     {21, "bathtub", 36},
-      {22, "ottoman", 39}};
+  static const std::vector<RawCategory> table = {{1, "wall", 1},         {2, "floor", 2},
+                                                 {3, "cabinet", 3},      {4, "kitchen cabinet", 3},
+                                                 {5, "bed", 4},          {6, "chair", 5},
+                                                 {7, "office chair", 5}, {8, "sofa", 6},
+                                                 {9, "table", 7},        {10, "dining table", 7},
+                                                 {11, "door", 8},        {12, "window", 9},
+                                                 {13, "bookshelf", 10},  {14, "picture", 11},
+                                                 {15, "counter", 12},    {16, "desk", 14},
+                                                 {17, "curtain", 16},    {18, "refrigerator", 24},
+                                                 {19, "toilet", 33},     {20, "sink", 34},
+                                                 {21, "bathtub", 36},    {22, "ottoman", 39}};
   return table;
 }
 
@@ -77,9 +80,12 @@ Rgb darker(Rgb c, double f) {
           static_cast<std::uint8_t>(c[2] * f)};
 }
 
-const std::initializer_list<Rgb> kWood = {{150, 105, 65}, {120, 80, 50}, {190, 150, 105}, {95, 65, 45}};
-const std::initializer_list<Rgb> kPainted = {{235, 235, 230}, {60, 60, 65}, {170, 185, 200}, {200, 190, 170}};
-const std::initializer_list<Rgb> kFabric = {{70, 90, 140}, {140, 60, 55}, {90, 120, 80}, {160, 150, 135}, {60, 60, 60}};
+const std::initializer_list<Rgb> kWood = {
+    {150, 105, 65}, {120, 80, 50}, {190, 150, 105}, {95, 65, 45}};
+const std::initializer_list<Rgb> kPainted = {
+    {235, 235, 230}, {60, 60, 65}, {170, 185, 200}, {200, 190, 170}};
+const std::initializer_list<Rgb> kFabric = {
+    {70, 90, 140}, {140, 60, 55}, {90, 120, 80}, {160, 150, 135}, {60, 60, 60}};
 const std::initializer_list<Rgb> kWhite = {{240, 240, 238}, {225, 228, 232}};
 
 enum class RoomType { kLiving, kBedroom, kKitchen, kBathroom, kOffice, kCorridor };
@@ -158,7 +164,8 @@ struct Builder {
   void box(V3 lo, V3 hi, unsigned faces = SceneBuilder::kNoBottom) { b.add_box(lo, hi, faces); }
   void box(V3 lo, V3 hi, unsigned faces, Rgb c) { b.add_box(lo, hi, faces, c); }
 
-  static constexpr unsigned kNoBack = SceneBuilder::kAllFaces & ~SceneBuilder::kMinZ & ~SceneBuilder::kMinY;
+  static constexpr unsigned kNoBack =
+      SceneBuilder::kAllFaces & ~SceneBuilder::kMinZ & ~SceneBuilder::kMinY;
 
   void cabinet(const Placement& p, double h, const std::string& raw) {
     const Rgb c = pick(rng, kPainted);
@@ -197,7 +204,8 @@ struct Builder {
         const double bh = std::min(rng.uniform(0.17, 0.27), (h - 0.08) / levels - t - 0.04);
         if (rng.chance(0.75)) {
           const double back = rng.uniform(0.02, 0.06);
-          const Rgb cover = pick(rng, {{150, 40, 40}, {40, 70, 140}, {200, 180, 90}, {50, 110, 70}, {230, 230, 220}});
+          const Rgb cover = pick(
+              rng, {{150, 40, 40}, {40, 70, 140}, {200, 180, 90}, {50, 110, 70}, {230, 230, 220}});
           box({x, 0.03, z + t}, {x + bw, d - back, z + t + bh}, kNoBack, cover);
         }
         x += bw + rng.uniform(0.01, 0.08);
@@ -228,7 +236,8 @@ struct Builder {
     const double w = p.w, d = p.d, legs = 0.035, seat = 0.45;
     const Rgb leg = darker(c, 0.6);
     for (double x : {0.0, w - legs}) {
-      for (double y : {0.02, d - legs}) box({x, y, 0}, {x + legs, y + legs, seat - 0.04}, SceneBuilder::kNoBottom, leg);
+      for (double y : {0.02, d - legs})
+        box({x, y, 0}, {x + legs, y + legs, seat - 0.04}, SceneBuilder::kNoBottom, leg);
     }
     box({0, 0.02, seat - 0.04}, {w, d, seat}, SceneBuilder::kAllFaces);
     box({0, 0.0, seat}, {w, 0.045, seat + rng.uniform(0.38, 0.48)}, SceneBuilder::kAllFaces);
@@ -253,7 +262,8 @@ struct Builder {
     place(p);
     const double w = p.w, d = p.d, arm = 0.18;
     box({0, 0, 0.05}, {w, d, 0.42}, SceneBuilder::kAllFaces & ~SceneBuilder::kMinY);
-    box({0, 0, 0.42}, {w, 0.22, 0.85}, SceneBuilder::kAllFaces & ~SceneBuilder::kMinY & ~SceneBuilder::kMinZ);
+    box({0, 0, 0.42}, {w, 0.22, 0.85},
+        SceneBuilder::kAllFaces & ~SceneBuilder::kMinY & ~SceneBuilder::kMinZ);
     box({0, 0.22, 0.42}, {arm, d, 0.63}, SceneBuilder::kNoBottom);
     box({w - arm, 0.22, 0.42}, {w, d, 0.63}, SceneBuilder::kNoBottom);
     const int cushions = w > 1.8 ? 3 : 2;
@@ -264,7 +274,8 @@ struct Builder {
           SceneBuilder::kNoBottom, cc);
     }
     for (double x : {0.04, w - 0.08}) {
-      for (double y : {0.04, d - 0.08}) box({x, y, 0}, {x + 0.04, y + 0.04, 0.05}, SceneBuilder::kNoBottom, darker(c, 0.4));
+      for (double y : {0.04, d - 0.08})
+        box({x, y, 0}, {x + 0.04, y + 0.04, 0.05}, SceneBuilder::kNoBottom, darker(c, 0.4));
     }
   }
 
@@ -290,7 +301,8 @@ struct Builder {
     box({w - 0.43, 0, 0}, {w - 0.02, d - 0.03, 0.71}, kNoBack, drawers);
     for (int k = 0; k < 3; ++k) {
       const double z = 0.05 + k * 0.22;
-      box({w - 0.40, d - 0.03, z}, {w - 0.05, d - 0.01, z + 0.18}, kNoBack, jitter(drawers, rng, 10));
+      box({w - 0.40, d - 0.03, z}, {w - 0.05, d - 0.01, z + 0.18}, kNoBack,
+          jitter(drawers, rng, 10));
     }
   }
 
@@ -301,7 +313,8 @@ struct Builder {
     const double w = p.w, d = p.d, h = 0.9;
     box({0, 0, 0.1}, {w, d - 0.05, h - 0.04}, kNoBack);
     box({0, 0, 0}, {w, d - 0.1, 0.1}, kNoBack, darker(c, 0.5));
-    box({0, 0, h - 0.04}, {w, d, h}, SceneBuilder::kAllFaces & ~SceneBuilder::kMinY, pick(rng, {{90, 90, 90}, {200, 195, 185}}));
+    box({0, 0, h - 0.04}, {w, d, h}, SceneBuilder::kAllFaces & ~SceneBuilder::kMinY,
+        pick(rng, {{90, 90, 90}, {200, 195, 185}}));
     const Rgb steel{185, 188, 192};
     begin("sink", steel);
     const double x0 = rng.uniform(0.2, std::max(0.2, w - 0.8));
@@ -329,7 +342,8 @@ struct Builder {
     place(p);
     const double w = p.w;
     box({w / 2 - 0.2, 0, 0.38}, {w / 2 + 0.2, 0.19, 0.78}, kNoBack);
-    box({w / 2 - 0.21, 0.0, 0.78}, {w / 2 + 0.21, 0.2, 0.8}, SceneBuilder::kAllFaces & ~SceneBuilder::kMinY);
+    box({w / 2 - 0.21, 0.0, 0.78}, {w / 2 + 0.21, 0.2, 0.8},
+        SceneBuilder::kAllFaces & ~SceneBuilder::kMinY);
     b.add_cylinder({w / 2, 0.4, 0}, 0.13, 0.3, false, false, c);
     b.add_cylinder({w / 2, 0.42, 0.3}, 0.2, 0.1, true, true, c);
     b.add_cylinder({w / 2, 0.42, 0.4}, 0.2, 0.02, true, false, jitter(c, rng, 15));
@@ -362,7 +376,8 @@ struct Builder {
     begin("ottoman", c);
     place(p);
     box({0, 0, 0}, {p.w, p.d, 0.36});
-    box({0.02, 0.02, 0.36}, {p.w - 0.02, p.d - 0.02, 0.42}, SceneBuilder::kNoBottom, jitter(c, rng, 20));
+    box({0.02, 0.02, 0.36}, {p.w - 0.02, p.d - 0.02, 0.42}, SceneBuilder::kNoBottom,
+        jitter(c, rng, 20));
   }
 
   // Wall-mounted pieces: local y = 0 is the wall plane.
@@ -402,7 +417,8 @@ struct Builder {
     for (int i = 0; i < bands; ++i) {
       const double x0 = f + (w - 2 * f) * i / bands, x1 = f + (w - 2 * f) * (i + 1) / bands;
       box({x0, 0, z0 + f}, {x1, 0.015, z1 - f}, SceneBuilder::kMaxY,
-          pick(rng, {{200, 80, 60}, {60, 120, 180}, {230, 200, 90}, {80, 150, 90}, {240, 230, 210}}));
+          pick(rng,
+               {{200, 80, 60}, {60, 120, 180}, {230, 200, 90}, {80, 150, 90}, {240, 230, 210}}));
     }
   }
 
@@ -413,8 +429,8 @@ struct Builder {
     const int folds = 5;
     for (int i = 0; i < folds; ++i) {
       const double x0 = p.w * i / folds, x1 = p.w * (i + 1) / folds;
-      box({x0, 0.02, 0.05}, {x1, i % 2 ? 0.06 : 0.09, top}, SceneBuilder::kAllFaces & ~SceneBuilder::kMinY,
-          i % 2 ? darker(c, 0.85) : c);
+      box({x0, 0.02, 0.05}, {x1, i % 2 ? 0.06 : 0.09, top},
+          SceneBuilder::kAllFaces & ~SceneBuilder::kMinY, i % 2 ? darker(c, 0.85) : c);
     }
   }
 };
@@ -449,11 +465,14 @@ class Furnisher {
         const int shelves = rng_.integer(1, 2);
         const double shelf_w = rng_.uniform(0.8, 1.0);
         const double shelf_h = rng_.uniform(1.8, 2.0);
-        wall_row([&](const Placement& p) { f_.bookshelf(p, shelf_h); }, shelves, shelf_w, 0.33, shelf_h);
+        wall_row([&](const Placement& p) { f_.bookshelf(p, shelf_h); }, shelves, shelf_w, 0.33,
+                 shelf_h);
         const double cab_w = rng_.uniform(0.8, 1.2);
         const double cab_h = rng_.uniform(0.75, 0.95);
-        wall_piece([&](const Placement& p) { f_.cabinet(p, cab_h, "cabinet"); }, cab_w, 0.45, cab_h);
-        if (rng_.chance(0.5)) free_piece([&](const Placement& p) { f_.ottoman(p); }, 0.5, 0.5, 0.42);
+        wall_piece([&](const Placement& p) { f_.cabinet(p, cab_h, "cabinet"); }, cab_w, 0.45,
+                   cab_h);
+        if (rng_.chance(0.5))
+          free_piece([&](const Placement& p) { f_.ottoman(p); }, 0.5, 0.5, 0.42);
         pictures(rng_.integer(1, 2));
         break;
       }
@@ -466,7 +485,8 @@ class Furnisher {
         const double cab_h = rng_.uniform(0.55, 0.7);
         wall_row([&](const Placement& p) { f_.cabinet(p, cab_h, "cabinet"); }, 2, 0.5, 0.45, cab_h);
         desk_row(1);
-        if (area > 14) wall_piece([&](const Placement& p) { f_.bookshelf(p, 1.9); }, 0.8, 0.33, 1.9);
+        if (area > 14)
+          wall_piece([&](const Placement& p) { f_.bookshelf(p, 1.9); }, 0.8, 0.33, 1.9);
         pictures(1);
         break;
       }
@@ -476,7 +496,8 @@ class Furnisher {
         const double counter_w = rng_.uniform(1.6, 2.4);
         wall_piece([&](const Placement& p) { f_.counter_with_sink(p); }, counter_w, 0.62, 0.9);
         wall_piece([&](const Placement& p) { f_.refrigerator(p); }, 0.7, 0.7, 1.9);
-        wall_row([&](const Placement& p) { f_.cabinet(p, 0.9, "kitchen cabinet"); }, 2, 0.6, 0.6, 0.9);
+        wall_row([&](const Placement& p) { f_.cabinet(p, 0.9, "kitchen cabinet"); }, 2, 0.6, 0.6,
+                 0.9);
         dining_group(rng_.integer(2, 4));
         break;
       }
@@ -499,7 +520,8 @@ class Furnisher {
         const double shelf_h = rng_.uniform(1.8, 2.0);
         wall_row([&](const Placement& p) { f_.bookshelf(p, shelf_h); }, 2, shelf_w, 0.33, shelf_h);
         const int cabinets = rng_.integer(1, 3);
-        wall_row([&](const Placement& p) { f_.cabinet(p, 0.75, "cabinet"); }, cabinets, 0.5, 0.45, 0.75);
+        wall_row([&](const Placement& p) { f_.cabinet(p, 0.75, "cabinet"); }, cabinets, 0.5, 0.45,
+                 0.75);
         if (area > 18) dining_group(4);
         pictures(1);
         break;
@@ -508,7 +530,8 @@ class Furnisher {
         windows(1, false);
         pictures(rng_.integer(2, 4));
         const int cabinets = rng_.integer(1, 2);
-        wall_row([&](const Placement& p) { f_.cabinet(p, 0.8, "cabinet"); }, cabinets, 0.8, 0.4, 0.8);
+        wall_row([&](const Placement& p) { f_.cabinet(p, 0.8, "cabinet"); }, cabinets, 0.8, 0.4,
+                 0.8);
         doors(rng_.integer(0, 2));
         break;
       }
@@ -522,11 +545,14 @@ class Furnisher {
     const Box3 box(V3(fp.min().x() + margin, fp.min().y() + margin, z0),
                    V3(fp.max().x() - margin, fp.max().y() - margin, z1));
     for (const Box3& t : taken_) {
-      if (!box.intersection(t).isEmpty() && (box.intersection(t).sizes().array() > 1e-9).all()) return false;
+      if (!box.intersection(t).isEmpty() && (box.intersection(t).sizes().array() > 1e-9).all())
+        return false;
     }
     return true;
   }
-  void take(const Box2& fp, double z0, double z1) { taken_.emplace_back(lift(fp.min(), z0), lift(fp.max(), z1)); }
+  void take(const Box2& fp, double z0, double z1) {
+    taken_.emplace_back(lift(fp.min(), z0), lift(fp.max(), z1));
+  }
 
   // Tries random positions along random walls for a footprint w x d of height h.
   bool wall_spot(double w, double d, double h, double gap, Placement& out) {
@@ -543,7 +569,8 @@ class Furnisher {
     return false;
   }
 
-  void wall_piece(const std::function<void(const Placement&)>& build, double w, double d, double h) {
+  void wall_piece(const std::function<void(const Placement&)>& build, double w, double d,
+                  double h) {
     wall_row(build, 1, w, d, h);
   }
 
@@ -564,7 +591,8 @@ class Furnisher {
     Placement row;
     if (!wall_spot(count * w + (count - 1) * gap, d + 0.55, 1.0, 0.02, row)) return;
     take(row.footprint(), 0, 1.0);
-    const V2 along(std::cos(row.yaw), std::sin(row.yaw)), front(-std::sin(row.yaw), std::cos(row.yaw));
+    const V2 along(std::cos(row.yaw), std::sin(row.yaw)),
+        front(-std::sin(row.yaw), std::cos(row.yaw));
     for (int i = 0; i < count; ++i) {
       const V2 o = row.origin + along * (i * (w + gap));
       f_.desk({row.yaw, o, w, d});
@@ -575,7 +603,8 @@ class Furnisher {
     }
   }
 
-  void free_piece(const std::function<void(const Placement&)>& build, double w, double d, double h) {
+  void free_piece(const std::function<void(const Placement&)>& build, double w, double d,
+                  double h) {
     for (int attempt = 0; attempt < 40; ++attempt) {
       const double x = rng_.uniform(room_.interior.min().x() + 0.5, room_.interior.max().x() - 0.5);
       const double y = rng_.uniform(room_.interior.min().y() + 0.5, room_.interior.max().y() - 0.5);
@@ -613,7 +642,8 @@ class Furnisher {
         for (int i = 0; i < per_side[side]; ++i) {
           const double u = (i + 0.5) / per_side[side] - 0.5;
           const V2 pos = c + across * (u * tw) + front * (sign * (td / 2 + cd / 2 - 0.05));
-          f_.chair(facing(pos, theta + (side == 0 ? M_PI : 0.0), cw, cd), jitter(chair_color, rng_, 4));
+          f_.chair(facing(pos, theta + (side == 0 ? M_PI : 0.0), cw, cd),
+                   jitter(chair_color, rng_, 4));
         }
       }
       return;
@@ -633,7 +663,8 @@ class Furnisher {
 
   void windows(int count, bool curtains) {
     for (int i = 0; i < count; ++i) {
-      const double w = rng_.uniform(0.9, 1.6), sill = rng_.uniform(0.85, 0.95), top = std::min(sill + rng_.uniform(1.1, 1.3), room_.height - 0.2);
+      const double w = rng_.uniform(0.9, 1.6), sill = rng_.uniform(0.85, 0.95),
+                   top = std::min(sill + rng_.uniform(1.1, 1.3), room_.height - 0.2);
       const double span = curtains ? w + 0.8 : w;
       for (int attempt = 0; attempt < 60; ++attempt) {
         const int s = rng_.integer(0, 3);
@@ -658,7 +689,8 @@ class Furnisher {
 
   void pictures(int count) {
     for (int i = 0; i < count; ++i) {
-      const double w = rng_.uniform(0.4, 1.0), h = rng_.uniform(0.3, 0.7), zc = rng_.uniform(1.45, 1.65);
+      const double w = rng_.uniform(0.4, 1.0), h = rng_.uniform(0.3, 0.7),
+                   zc = rng_.uniform(1.45, 1.65);
       Placement p;
       if (!wall_spot(w, 0.15, 1.0, 0.0, p)) continue;
       // wall_spot tested the floor-to-1 m volume; a picture needs its own height band free.
@@ -678,7 +710,8 @@ class Furnisher {
 // Walls (one object per side, inward faces, cut around openings) and the floor of a room.
 void build_shell(SceneBuilder& b, Rng& rng, const RoomPlan& room) {
   b.set_placement(0, V3::Zero());
-  const Rgb wall_color = pick(rng, {{230, 225, 215}, {215, 220, 225}, {225, 215, 195}, {200, 210, 195}});
+  const Rgb wall_color =
+      pick(rng, {{230, 225, 215}, {215, 220, 225}, {225, 215, 195}, {200, 210, 195}});
   const V3 up(0, 0, 1);
   const double H = room.height;
   for (int s = 0; s < 4; ++s) {
@@ -686,10 +719,13 @@ void build_shell(SceneBuilder& b, Rng& rng, const RoomPlan& room) {
     const V3 along = lift(side.along), inward = lift(side.inward);
     b.begin_object(1, "wall", wall_color);
     auto piece = [&](double t0, double t1, double z0, double z1) {
-      if (t1 - t0 > 1e-6) b.add_quad(lift(side.origin, z0) + along * t0, up * (z1 - z0), along * (t1 - t0), wall_color);
+      if (t1 - t0 > 1e-6)
+        b.add_quad(lift(side.origin, z0) + along * t0, up * (z1 - z0), along * (t1 - t0),
+                   wall_color);
     };
     std::vector<Opening> openings = room.openings[s];
-    std::sort(openings.begin(), openings.end(), [](const Opening& x, const Opening& y) { return x.a < y.a; });
+    std::sort(openings.begin(), openings.end(),
+              [](const Opening& x, const Opening& y) { return x.a < y.a; });
     double t = 0;
     for (const Opening& o : openings) {
       piece(t, o.a, 0, H);
@@ -705,15 +741,17 @@ void build_shell(SceneBuilder& b, Rng& rng, const RoomPlan& room) {
     }
     piece(t, side.length, 0, H);
   }
-  const Rgb floor_color = pick(rng, {{160, 120, 85}, {120, 120, 125}, {190, 180, 165}, {140, 100, 70}});
+  const Rgb floor_color =
+      pick(rng, {{160, 120, 85}, {120, 120, 125}, {190, 180, 165}, {140, 100, 70}});
   b.begin_object(2, "floor", floor_color);
   const V2 lo = room.interior.min(), size = room.interior.sizes();
   b.add_quad(lift(lo), V3(size.x(), 0, 0), V3(0, size.y(), 0), floor_color);
   for (int s = 0; s < 4; ++s) {
     const Side side = side_of(room.interior, s);
     for (const Opening& o : room.openings[s]) {
-      if (o.owner) b.add_quad(lift(side.origin) + lift(side.along) * o.a, -lift(side.inward) * kWall,
-                              lift(side.along) * (o.b - o.a), floor_color);
+      if (o.owner)
+        b.add_quad(lift(side.origin) + lift(side.along) * o.a, -lift(side.inward) * kWall,
+                   lift(side.along) * (o.b - o.a), floor_color);
     }
   }
 }
@@ -754,7 +792,8 @@ std::vector<RoomPlan> plan_apartment(Rng& rng) {
   const double depths[2] = {rng.uniform(4.0, 4.8), rng.uniform(3.0, 3.8)};
   const double height = rng.uniform(2.5, 2.7);
   std::vector<RoomPlan> rooms(4);
-  const RoomType types[4] = {RoomType::kLiving, RoomType::kKitchen, RoomType::kBedroom, RoomType::kBathroom};
+  const RoomType types[4] = {RoomType::kLiving, RoomType::kKitchen, RoomType::kBedroom,
+                             RoomType::kBathroom};
   for (int j = 0; j < 2; ++j) {
     for (int i = 0; i < 2; ++i) {
       RoomPlan& r = rooms[j * 2 + i];
@@ -787,7 +826,8 @@ std::vector<RoomPlan> plan_floor(Rng& rng) {
   for (int i = 0; i < per_side; ++i) south.push_back(rng.uniform(3.6, 5.4)), length += south.back();
   length += (per_side - 1) * kWall;
   double acc = 0;
-  for (int i = 0; i < per_side - 1; ++i) north.push_back(rng.uniform(3.6, 5.4)), acc += north.back() + kWall;
+  for (int i = 0; i < per_side - 1; ++i)
+    north.push_back(rng.uniform(3.6, 5.4)), acc += north.back() + kWall;
   north.push_back(length - acc);
   if (north.back() < 2.8) {  // rebalance: shrink the other north rooms evenly
     const double deficit = 2.8 - north.back();
@@ -802,8 +842,9 @@ std::vector<RoomPlan> plan_floor(Rng& rng) {
   corridor.type = RoomType::kCorridor;
   corridor.exterior = {false, true, false, true};
   rooms.push_back(corridor);
-  const RoomType kinds[] = {RoomType::kOffice, RoomType::kOffice, RoomType::kLiving, RoomType::kBathroom,
-                            RoomType::kKitchen, RoomType::kBedroom, RoomType::kOffice};
+  const RoomType kinds[] = {RoomType::kOffice,   RoomType::kOffice,  RoomType::kLiving,
+                            RoomType::kBathroom, RoomType::kKitchen, RoomType::kBedroom,
+                            RoomType::kOffice};
   std::vector<RoomPlan> side_rooms[2];
   for (int row = 0; row < 2; ++row) {
     const std::vector<double>& widths = row == 0 ? south : north;

@@ -6,7 +6,8 @@ namespace pvdb::sim {
 
 std::uint32_t stream_seed(std::uint64_t seed, std::uint64_t purpose, std::uint64_t index) {
   // SplitMix64 finaliser over the combined key: nearby keys give unrelated seeds.
-  std::uint64_t z = seed * 0x9E3779B97F4A7C15ull ^ (purpose + 0x632BE59BD9B4E019ull) * 0xBF58476D1CE4E5B9ull ^
+  std::uint64_t z = seed * 0x9E3779B97F4A7C15ull ^
+                    (purpose + 0x632BE59BD9B4E019ull) * 0xBF58476D1CE4E5B9ull ^
                     (index + 0x1F83D9ABFB41BD6Bull) * 0x94D049BB133111EBull;
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;

@@ -28,16 +28,16 @@ class Raster {
 
   // False when the box is certainly outside the view frustum.
   bool maybe_visible(const Eigen::AlignedBox3f& box) const {
-    const double planes[6][4] = {
-        {k_.fx, 0, k_.cx + 0.5, 0},                     // u >= -0.5
-        {-k_.fx, 0, k_.width - 0.5 - k_.cx, 0},         // u <= width - 0.5
-        {0, k_.fy, k_.cy + 0.5, 0},                     // v >= -0.5
-        {0, -k_.fy, k_.height - 0.5 - k_.cy, 0},        // v <= height - 0.5
-        {0, 0, 1, -near_},                              // z >= near
-        {0, 0, -1, far_}};                              // z <= far
+    const double planes[6][4] = {{k_.fx, 0, k_.cx + 0.5, 0},               // u >= -0.5
+                                 {-k_.fx, 0, k_.width - 0.5 - k_.cx, 0},   // u <= width - 0.5
+                                 {0, k_.fy, k_.cy + 0.5, 0},               // v >= -0.5
+                                 {0, -k_.fy, k_.height - 0.5 - k_.cy, 0},  // v <= height - 0.5
+                                 {0, 0, 1, -near_},                        // z >= near
+                                 {0, 0, -1, far_}};                        // z <= far
     V3 corners[8];
     for (int c = 0; c < 8; ++c) {
-      const Eigen::Vector3f p((c & 1) ? box.max().x() : box.min().x(), (c & 2) ? box.max().y() : box.min().y(),
+      const Eigen::Vector3f p((c & 1) ? box.max().x() : box.min().x(),
+                              (c & 2) ? box.max().y() : box.min().y(),
                               (c & 4) ? box.max().z() : box.min().z());
       corners[c] = to_camera(p);
     }
@@ -65,7 +65,8 @@ class Raster {
       const V3& next = in[(i + 1) % 3];
       const bool cur_in = cur.z() >= near_, next_in = next.z() >= near_;
       if (cur_in) poly[n++] = cur;
-      if (cur_in != next_in) poly[n++] = cur + (next - cur) * ((near_ - cur.z()) / (next.z() - cur.z()));
+      if (cur_in != next_in)
+        poly[n++] = cur + (next - cur) * ((near_ - cur.z()) / (next.z() - cur.z()));
     }
     for (int k = 1; k + 1 < n; ++k) fill(poly[0], poly[k], poly[k + 1], id);
   }
@@ -104,9 +105,11 @@ class Raster {
       area = -area;
     }
     const int x0 = std::max(0, static_cast<int>(std::ceil(std::min({u[0], u[1], u[2]}) - 0.01)));
-    const int x1 = std::min(k_.width - 1, static_cast<int>(std::floor(std::max({u[0], u[1], u[2]}) + 0.01)));
+    const int x1 =
+        std::min(k_.width - 1, static_cast<int>(std::floor(std::max({u[0], u[1], u[2]}) + 0.01)));
     const int y0 = std::max(0, static_cast<int>(std::ceil(std::min({v[0], v[1], v[2]}) - 0.01)));
-    const int y1 = std::min(k_.height - 1, static_cast<int>(std::floor(std::max({v[0], v[1], v[2]}) + 0.01)));
+    const int y1 =
+        std::min(k_.height - 1, static_cast<int>(std::floor(std::max({v[0], v[1], v[2]}) + 0.01)));
     if (x0 > x1 || y0 > y1) return;
     // Edge e runs from vertex e+1 to e+2 and is positive inside. A pixel centre exactly on an
     // edge belongs to the triangle only for "top-left" edges: a shared edge is traversed in
@@ -175,7 +178,8 @@ RenderBuffers render_scene(const Scene& scene, const Camera& camera) {
     if (!raster.maybe_visible(chunk.bounds)) continue;
     for (int f = chunk.first_face; f < chunk.first_face + chunk.face_count; ++f) {
       const auto& t = scene.faces[f];
-      raster.triangle(raster.to_camera(scene.vertices[t[0]]), raster.to_camera(scene.vertices[t[1]]),
+      raster.triangle(raster.to_camera(scene.vertices[t[0]]),
+                      raster.to_camera(scene.vertices[t[1]]),
                       raster.to_camera(scene.vertices[t[2]]), f);
     }
   }
@@ -183,7 +187,8 @@ RenderBuffers render_scene(const Scene& scene, const Camera& camera) {
 }
 
 RenderBuffers render_faces(const std::vector<Eigen::Vector3f>& vertices,
-                           const std::vector<std::array<std::int32_t, 3>>& faces, const Camera& camera) {
+                           const std::vector<std::array<std::int32_t, 3>>& faces,
+                           const Camera& camera) {
   Raster raster(camera);
   for (std::size_t f = 0; f < faces.size(); ++f) {
     const auto& t = faces[f];
@@ -211,8 +216,10 @@ cv::Mat shade(const std::vector<Eigen::Vector3f>& vertices, const std::vector<Rg
         continue;
       }
       const auto& t = faces[frow[x]];
-      const V3 a = vertices[t[0]].cast<double>(), b = vertices[t[1]].cast<double>(), c = vertices[t[2]].cast<double>();
-      const V3 p = centre + r * V3((x - k.cx) / k.fx * drow[x], (y - k.cy) / k.fy * drow[x], drow[x]);
+      const V3 a = vertices[t[0]].cast<double>(), b = vertices[t[1]].cast<double>(),
+               c = vertices[t[2]].cast<double>();
+      const V3 p =
+          centre + r * V3((x - k.cx) / k.fx * drow[x], (y - k.cy) / k.fy * drow[x], drow[x]);
       V3 n = (b - a).cross(c - a);
       const double twice_area = n.norm();
       if (twice_area > 0) n /= twice_area;
@@ -250,8 +257,10 @@ Camera overview_camera(const Mesh& mesh, int width, int height) {
   Camera camera;
   const double f = 0.9 * width;
   camera.intrinsics = {f, f, (width - 1) / 2.0, (height - 1) / 2.0, width, height};
-  const double yaw = M_PI / 4, pitch = -40.0 * M_PI / 180;  // from the (-x, -y) corner towards +x +y
-  const V3 forward(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw), std::sin(pitch));
+  const double yaw = M_PI / 4,
+               pitch = -40.0 * M_PI / 180;  // from the (-x, -y) corner towards +x +y
+  const V3 forward(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw),
+                   std::sin(pitch));
   const V3 right = forward.cross(V3::UnitZ()).normalized();
   const V3 down = forward.cross(right);
   // Distance so that the bounding sphere fits the narrower field of view.

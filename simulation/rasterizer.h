@@ -6,9 +6,8 @@
 // triangles per frame rasterize in milliseconds. Pixel centres sit at integer coordinates
 // (io/camera.h); depth is the camera-frame z of the surface, interpolated perspective-correctly
 // (exact for planar triangles up to rounding).
-#include <cstdint>
-
 #include <Eigen/Core>
+#include <cstdint>
 #include <opencv2/core.hpp>
 
 #include "io/camera.h"
@@ -20,7 +19,7 @@ namespace pvdb::sim {
 struct Camera {
   Intrinsics intrinsics;
   Eigen::Matrix4d camera_to_world = Eigen::Matrix4d::Identity();  // x right, y down, z forward
-  double near = 0.05, far = 20.0;                                  // metres along z
+  double near = 0.05, far = 20.0;                                 // metres along z
 };
 
 struct RenderBuffers {
@@ -34,7 +33,8 @@ RenderBuffers render_scene(const Scene& scene, const Camera& camera);
 
 // The same for any triangle mesh.
 RenderBuffers render_faces(const std::vector<Eigen::Vector3f>& vertices,
-                           const std::vector<std::array<std::int32_t, 3>>& faces, const Camera& camera);
+                           const std::vector<std::array<std::int32_t, 3>>& faces,
+                           const Camera& camera);
 
 // Colour image (CV_8UC3, RGB) of rendered buffers: per-vertex colours interpolated over each
 // face, lit by ambient light plus a two-sided diffuse light from `light` (world direction towards

@@ -2,12 +2,11 @@
 
 #include <cstdio>
 #include <cstring>
-#include <ostream>
-#include <sstream>
-
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <ostream>
+#include <sstream>
 
 #include "io/atomic_file.h"
 #include "io/error.h"
@@ -20,13 +19,17 @@ namespace {
 void write_encoded(const fs::path& path, const cv::Mat& image, const std::string& ext,
                    const std::vector<int>& params) {
   std::vector<unsigned char> bytes;
-  if (!cv::imencode(ext, image, bytes, params)) throw InputError(path.string(), "cannot encode image");
+  if (!cv::imencode(ext, image, bytes, params))
+    throw InputError(path.string(), "cannot encode image");
   write_atomically(path, [&](std::ostream& out) {
-    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    out.write(reinterpret_cast<const char*>(bytes.data()),
+              static_cast<std::streamsize>(bytes.size()));
   });
 }
 
-void write_json(const fs::path& path, const nlohmann::json& j) { write_text_atomically(path, j.dump() + "\n"); }
+void write_json(const fs::path& path, const nlohmann::json& j) {
+  write_text_atomically(path, j.dump() + "\n");
+}
 }  // namespace
 
 void write_png(const fs::path& path, const cv::Mat& image) {
@@ -72,8 +75,11 @@ void write_panoptic(const fs::path& png, const fs::path& json, const PanopticIma
   write_png(png, rgb);
   nlohmann::json segments = nlohmann::json::array();
   for (const PanopticSegment& s : panoptic.segments) {
-    segments.push_back({{"id", s.id}, {"category_id", s.category}, {"isthing", s.is_thing ? 1 : 0},
-                        {"iscrowd", 0}, {"area", s.area}});
+    segments.push_back({{"id", s.id},
+                        {"category_id", s.category},
+                        {"isthing", s.is_thing ? 1 : 0},
+                        {"iscrowd", 0},
+                        {"area", s.area}});
   }
   write_json(json, {{"segments_info", segments}});
 }
@@ -87,14 +93,17 @@ void write_categories_json(const fs::path& path, const CategorySet& categories) 
 }
 
 void write_scannet_mesh(const fs::path& path, const std::vector<Eigen::Vector3f>& vertices,
-                        const std::vector<Rgb>& colors, const std::vector<std::array<std::int32_t, 3>>& faces) {
-  if (colors.size() != vertices.size()) throw InputError(path.string(), "one colour per vertex needed");
-  const std::string header = "ply\nformat binary_little_endian 1.0\ncomment PanopticVDB simulate\nelement vertex " +
-                             std::to_string(vertices.size()) +
-                             "\nproperty float x\nproperty float y\nproperty float z\n"
-                             "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-                             "property uchar alpha\nelement face " +
-                             std::to_string(faces.size()) + "\nproperty list uchar int vertex_indices\nend_header\n";
+                        const std::vector<Rgb>& colors,
+                        const std::vector<std::array<std::int32_t, 3>>& faces) {
+  if (colors.size() != vertices.size())
+    throw InputError(path.string(), "one colour per vertex needed");
+  const std::string header =
+      "ply\nformat binary_little_endian 1.0\ncomment PanopticVDB simulate\nelement vertex " +
+      std::to_string(vertices.size()) +
+      "\nproperty float x\nproperty float y\nproperty float z\n"
+      "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+      "property uchar alpha\nelement face " +
+      std::to_string(faces.size()) + "\nproperty list uchar int vertex_indices\nend_header\n";
   std::string body(vertices.size() * 16 + faces.size() * 13, '\0');
   char* p = body.data();
   for (std::size_t i = 0; i < vertices.size(); ++i) {
@@ -123,24 +132,31 @@ void write_segments_json(const fs::path& path, const std::string& scene,
                     {"segIndices", segment_of_vertex}});
 }
 
-void write_aggregation_json(const fs::path& path, const std::string& scene, const std::vector<SegGroup>& groups) {
+void write_aggregation_json(const fs::path& path, const std::string& scene,
+                            const std::vector<SegGroup>& groups) {
   nlohmann::json list = nlohmann::json::array();
   for (const SegGroup& g : groups) {
-    list.push_back({{"id", g.object_id}, {"objectId", g.object_id}, {"label", g.label}, {"segments", g.segments}});
+    list.push_back({{"id", g.object_id},
+                    {"objectId", g.object_id},
+                    {"label", g.label},
+                    {"segments", g.segments}});
   }
   write_json(path, {{"sceneId", scene}, {"appId", "panopticvdb.simulate"}, {"segGroups", list}});
 }
 
-void write_label_table(const fs::path& path, const std::vector<RawCategory>& rows, const std::vector<int>& counts,
-                       const CategorySet& categories) {
+void write_label_table(const fs::path& path, const std::vector<RawCategory>& rows,
+                       const std::vector<int>& counts, const CategorySet& categories) {
   std::ostringstream out;
-  out << "id\traw_category\tcategory\tcount\tnyu40id\teigen13id\tnyuClass\tnyu40class\teigen13class\t"
-         "ModelNet40\tModelNet10\tShapeNetCore55\tsynsetoffset\twnsynsetid\twnsynsetkey\tmpcat40\tmpcat40index\n";
+  out << "id\traw_"
+         "category\tcategory\tcount\tnyu40id\teigen13id\tnyuClass\tnyu40class\teigen13class\t"
+         "ModelNet40\tModelNet10\tShapeNetCore55\tsynsetoffset\twnsynsetid\twnsynsetkey\tmpcat40\tm"
+         "pcat40index\n";
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const Category* c = categories.find(rows[i].nyu40);
     const std::string nyu = c ? c->name : "";
-    out << rows[i].id << '\t' << rows[i].name << '\t' << rows[i].name << '\t' << (i < counts.size() ? counts[i] : 0)
-        << '\t' << rows[i].nyu40 << "\t\t" << nyu << '\t' << nyu << "\t\t\t\t\t\t\t\t\t\n";
+    out << rows[i].id << '\t' << rows[i].name << '\t' << rows[i].name << '\t'
+        << (i < counts.size() ? counts[i] : 0) << '\t' << rows[i].nyu40 << "\t\t" << nyu << '\t'
+        << nyu << "\t\t\t\t\t\t\t\t\t\n";
   }
   write_text_atomically(path, out.str());
 }

@@ -1,13 +1,12 @@
 #pragma once
 // Writers for the files of ScanNet's layout (exported frames and 3D ground truth), each written
 // atomically (io/atomic_file.h); every failure is an InputError naming the file.
+#include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <opencv2/core.hpp>
 
 #include "io/categories.h"
 #include "simulation/scene.h"
@@ -31,8 +30,10 @@ void write_categories_json(const std::filesystem::path& path, const CategorySet&
 
 // SCENE_vh_clean_2.ply: binary little endian, vertex `x y z` float + `red green blue alpha`
 // uchar, faces `vertex_indices` (list uchar int), as ScanNet ships it.
-void write_scannet_mesh(const std::filesystem::path& path, const std::vector<Eigen::Vector3f>& vertices,
-                        const std::vector<Rgb>& colors, const std::vector<std::array<std::int32_t, 3>>& faces);
+void write_scannet_mesh(const std::filesystem::path& path,
+                        const std::vector<Eigen::Vector3f>& vertices,
+                        const std::vector<Rgb>& colors,
+                        const std::vector<std::array<std::int32_t, 3>>& faces);
 // SCENE_vh_clean_2.0.010000.segs.json: {"sceneId", "segIndices": [segment per vertex]}.
 void write_segments_json(const std::filesystem::path& path, const std::string& scene,
                          const std::vector<std::int32_t>& segment_of_vertex);

@@ -2,13 +2,12 @@
 // A simulated scene: one triangle mesh whose every vertex belongs to one labelled object and one
 // segment (a primitive part, like ScanNet's over-segmentation), cut into spatial chunks so the
 // renderer can skip what a camera cannot see. World frame: metres, +Z up, floor at z = 0.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 namespace pvdb::sim {
 

@@ -13,9 +13,9 @@ namespace {
 // Classes a segmenter plausibly confuses (nyu40 ids); others swap to a random thing class.
 int confusable(int category, const CategorySet& categories, Rng& rng) {
   static const std::map<int, std::vector<int>> partners = {
-      {3, {10, 12, 39}}, {4, {6}},  {5, {6, 39}},  {6, {5, 4}},   {7, {14, 12}}, {8, {16, 3}},
-      {9, {11, 16}},     {10, {3}}, {11, {9}},     {12, {7, 3}},  {14, {7}},     {16, {9, 8}},
-      {24, {3}},         {28, {16}}, {33, {34}},   {34, {33, 36}}, {36, {34}},   {39, {3, 5}}};
+      {3, {10, 12, 39}}, {4, {6}},   {5, {6, 39}}, {6, {5, 4}},    {7, {14, 12}}, {8, {16, 3}},
+      {9, {11, 16}},     {10, {3}},  {11, {9}},    {12, {7, 3}},   {14, {7}},     {16, {9, 8}},
+      {24, {3}},         {28, {16}}, {33, {34}},   {34, {33, 36}}, {36, {34}},    {39, {3, 5}}};
   std::vector<int> options;
   const auto it = partners.find(category);
   if (it != partners.end()) {
@@ -91,7 +91,8 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
 
   // Segment per pixel after merging, with areas, centroids and second moments.
   cv::Mat seg(rows, cols, CV_32S, cv::Scalar(-1));
-  std::vector<double> area(protos, 0), sx(protos, 0), sy(protos, 0), sxx(protos, 0), syy(protos, 0), sxy(protos, 0);
+  std::vector<double> area(protos, 0), sx(protos, 0), sy(protos, 0), sxx(protos, 0), syy(protos, 0),
+      sxy(protos, 0);
   for (int v = 0; v < rows; ++v) {
     std::int32_t* out = seg.ptr<std::int32_t>(v);
     for (int u = 0; u < cols; ++u) {
@@ -99,7 +100,8 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
       if (p < 0) continue;
       const int s = find(parent, p);
       out[u] = s;
-      area[s] += 1, sx[s] += u, sy[s] += v, sxx[s] += double(u) * u, syy[s] += double(v) * v, sxy[s] += double(u) * v;
+      area[s] += 1, sx[s] += u, sy[s] += v, sxx[s] += double(u) * u, syy[s] += double(v) * v,
+          sxy[s] += double(u) * v;
     }
   }
 
@@ -195,14 +197,21 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     } while (id == 0 || used.count(id));
     used.insert(id);
     id_of[s] = id;
-    const int origin = s < protos ? s : static_cast<int>(std::find_if(decision.begin(), decision.end(), [&](const Decision& d) { return d.second == s; }) - decision.begin());
-    result.segments.push_back({id, decision[origin].category, static_cast<bool>(proto_thing[origin]), final_area[s]});
+    const int origin =
+        s < protos
+            ? s
+            : static_cast<int>(std::find_if(decision.begin(), decision.end(),
+                                            [&](const Decision& d) { return d.second == s; }) -
+                               decision.begin());
+    result.segments.push_back(
+        {id, decision[origin].category, static_cast<bool>(proto_thing[origin]), final_area[s]});
   }
   result.ids = cv::Mat(rows, cols, CV_32S, cv::Scalar(0));
   for (int v = 0; v < rows; ++v) {
     const std::int32_t* in = jittered.ptr<std::int32_t>(v);
     std::int32_t* out = result.ids.ptr<std::int32_t>(v);
-    for (int u = 0; u < cols; ++u) out[u] = in[u] >= 0 ? static_cast<std::int32_t>(id_of[in[u]]) : 0;
+    for (int u = 0; u < cols; ++u)
+      out[u] = in[u] >= 0 ? static_cast<std::int32_t>(id_of[in[u]]) : 0;
   }
   return result;
 }

@@ -10,9 +10,8 @@
 //  - boundaries shift by a smooth random field of up to 4 s pixels;
 // and segment ids are random 24-bit numbers in every frame, as nothing links them across frames.
 #include <cstdint>
-#include <vector>
-
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "io/categories.h"
 #include "simulation/random.h"

@@ -1,5 +1,8 @@
 #include "simulation/simulate.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -7,9 +10,6 @@
 #include <map>
 #include <memory>
 #include <set>
-
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "io/error.h"
 #include "simulation/camera_path.h"
@@ -38,12 +38,14 @@ void validate(const SimulationOptions& o) {
 }
 
 void make_dirs(const fs::path& out) {
-  for (const char* sub : {"color", "depth", "pose", "intrinsic", "label-filt", "instance-filt", "panoptic"}) {
+  for (const char* sub :
+       {"color", "depth", "pose", "intrinsic", "label-filt", "instance-filt", "panoptic"}) {
     std::error_code ec;
     fs::create_directories(out / sub, ec);
     if (ec || !fs::is_directory(out / sub)) {
       throw InputError(out.string(), "cannot create output directory (" +
-                                         (ec ? ec.message() : std::string("not a directory")) + ")");
+                                         (ec ? ec.message() : std::string("not a directory")) +
+                                         ")");
     }
   }
 }
@@ -83,51 +85,55 @@ SimulationSummary simulate(const Scene& scene, const SimulationOptions& o) {
   const bool wide_instances = objects > 254;
   const DepthNoise noise;
   const Eigen::Vector3d light(0.3, 0.2, 1.0);
-  std::unique_ptr<std::atomic<std::uint8_t>[]> seen(new std::atomic<std::uint8_t>[scene.faces.size()]());
+  std::unique_ptr<std::atomic<std::uint8_t>[]> seen(
+      new std::atomic<std::uint8_t>[scene.faces.size()]());
 
-  tbb::parallel_for(tbb::blocked_range<int>(0, o.frames, 1), [&](const tbb::blocked_range<int>& range) {
-    for (int i = range.begin(); i != range.end(); ++i) {
-      Camera camera;
-      camera.intrinsics = k;
-      camera.camera_to_world = poses[i];
-      const RenderBuffers buffers = render_scene(scene, camera);
-      const cv::Mat color = shade(scene.vertices, scene.colors, scene.faces, camera, buffers, light, {0, 0, 0});
-      Rng noise_rng(stream_seed(o.seed, kDepthNoise, i));
-      const cv::Mat depth = sense_depth(buffers.depth, o.noise ? &noise : nullptr, noise_rng);
+  tbb::parallel_for(
+      tbb::blocked_range<int>(0, o.frames, 1), [&](const tbb::blocked_range<int>& range) {
+        for (int i = range.begin(); i != range.end(); ++i) {
+          Camera camera;
+          camera.intrinsics = k;
+          camera.camera_to_world = poses[i];
+          const RenderBuffers buffers = render_scene(scene, camera);
+          const cv::Mat color =
+              shade(scene.vertices, scene.colors, scene.faces, camera, buffers, light, {0, 0, 0});
+          Rng noise_rng(stream_seed(o.seed, kDepthNoise, i));
+          const cv::Mat depth = sense_depth(buffers.depth, o.noise ? &noise : nullptr, noise_rng);
 
-      cv::Mat object_map(o.height, o.width, CV_32S), label(o.height, o.width, CV_16U);
-      cv::Mat instance(o.height, o.width, wide_instances ? CV_16U : CV_8U);
-      for (int v = 0; v < o.height; ++v) {
-        const std::int32_t* face = buffers.face.ptr<std::int32_t>(v);
-        std::int32_t* obj = object_map.ptr<std::int32_t>(v);
-        std::uint16_t* lab = label.ptr<std::uint16_t>(v);
-        for (int u = 0; u < o.width; ++u) {
-          const int object = face[u] >= 0 ? scene.face_object[face[u]] : -1;
-          if (face[u] >= 0) seen[face[u]].store(1, std::memory_order_relaxed);
-          const bool labelled = object >= 0 && object_category[object] > 0;
-          obj[u] = object;
-          lab[u] = static_cast<std::uint16_t>(labelled ? object_raw[object] : 0);
-          const int inst = labelled ? object + 1 : 0;
-          if (wide_instances) {
-            instance.ptr<std::uint16_t>(v)[u] = static_cast<std::uint16_t>(inst);
-          } else {
-            instance.ptr<std::uint8_t>(v)[u] = static_cast<std::uint8_t>(inst);
+          cv::Mat object_map(o.height, o.width, CV_32S), label(o.height, o.width, CV_16U);
+          cv::Mat instance(o.height, o.width, wide_instances ? CV_16U : CV_8U);
+          for (int v = 0; v < o.height; ++v) {
+            const std::int32_t* face = buffers.face.ptr<std::int32_t>(v);
+            std::int32_t* obj = object_map.ptr<std::int32_t>(v);
+            std::uint16_t* lab = label.ptr<std::uint16_t>(v);
+            for (int u = 0; u < o.width; ++u) {
+              const int object = face[u] >= 0 ? scene.face_object[face[u]] : -1;
+              if (face[u] >= 0) seen[face[u]].store(1, std::memory_order_relaxed);
+              const bool labelled = object >= 0 && object_category[object] > 0;
+              obj[u] = object;
+              lab[u] = static_cast<std::uint16_t>(labelled ? object_raw[object] : 0);
+              const int inst = labelled ? object + 1 : 0;
+              if (wide_instances) {
+                instance.ptr<std::uint16_t>(v)[u] = static_cast<std::uint16_t>(inst);
+              } else {
+                instance.ptr<std::uint8_t>(v)[u] = static_cast<std::uint8_t>(inst);
+              }
+            }
           }
-        }
-      }
-      Rng segmentation_rng(stream_seed(o.seed, kSegmentation, i));
-      const PanopticImage panoptic =
-          predict_panoptic(object_map, object_category, categories, o.segmentation_errors, segmentation_rng);
+          Rng segmentation_rng(stream_seed(o.seed, kSegmentation, i));
+          const PanopticImage panoptic = predict_panoptic(object_map, object_category, categories,
+                                                          o.segmentation_errors, segmentation_rng);
 
-      const std::string n = std::to_string(i);
-      write_jpg(o.out / "color" / (n + ".jpg"), color);
-      write_png(o.out / "depth" / (n + ".png"), depth);
-      write_matrix(o.out / "pose" / (n + ".txt"), poses[i]);
-      write_png(o.out / "label-filt" / (n + ".png"), label);
-      write_png(o.out / "instance-filt" / (n + ".png"), instance);
-      write_panoptic(o.out / "panoptic" / (n + ".png"), o.out / "panoptic" / (n + ".json"), panoptic);
-    }
-  });
+          const std::string n = std::to_string(i);
+          write_jpg(o.out / "color" / (n + ".jpg"), color);
+          write_png(o.out / "depth" / (n + ".png"), depth);
+          write_matrix(o.out / "pose" / (n + ".txt"), poses[i]);
+          write_png(o.out / "label-filt" / (n + ".png"), label);
+          write_png(o.out / "instance-filt" / (n + ".png"), instance);
+          write_panoptic(o.out / "panoptic" / (n + ".png"), o.out / "panoptic" / (n + ".json"),
+                         panoptic);
+        }
+      });
 
   // Ground truth: the observed faces and their vertices.
   SimulationSummary summary;
@@ -159,18 +165,22 @@ SimulationSummary simulate(const Scene& scene, const SimulationOptions& o) {
     if (scene.objects[i].category <= 0) continue;
     ++count_by_raw[scene.objects[i].raw_category];
     if (segments_of_object[i].empty()) continue;
-    groups.push_back({i, scene.objects[i].raw_category, {segments_of_object[i].begin(), segments_of_object[i].end()}});
+    groups.push_back({i,
+                      scene.objects[i].raw_category,
+                      {segments_of_object[i].begin(), segments_of_object[i].end()}});
   }
   std::vector<int> counts;
   for (const RawCategory& row : scene.label_table) counts.push_back(count_by_raw[row.name]);
   write_scannet_mesh(o.out / (scene.name + "_vh_clean_2.ply"), vertices, colors, faces);
-  write_segments_json(o.out / (scene.name + "_vh_clean_2.0.010000.segs.json"), scene.name, segment_of_vertex);
+  write_segments_json(o.out / (scene.name + "_vh_clean_2.0.010000.segs.json"), scene.name,
+                      segment_of_vertex);
   write_aggregation_json(o.out / (scene.name + ".aggregation.json"), scene.name, groups);
   write_label_table(o.out / "labels.combined.tsv", scene.label_table, counts, categories);
 
   summary.frames = o.frames;
-  summary.objects = static_cast<std::size_t>(std::count_if(scene.objects.begin(), scene.objects.end(),
-                                                           [](const SceneObject& s) { return s.category > 0; }));
+  summary.objects =
+      static_cast<std::size_t>(std::count_if(scene.objects.begin(), scene.objects.end(),
+                                             [](const SceneObject& s) { return s.category > 0; }));
   summary.scene_vertices = scene.vertices.size();
   summary.scene_faces = scene.faces.size();
   summary.gt_vertices = vertices.size();
@@ -207,13 +217,15 @@ Scene scene_from_scannet(const ScanNetScene& gt) {
   scene.objects.push_back(SceneObject{});
   scene.vertices = mesh.vertices;
   scene.colors.resize(n, {128, 128, 128});
-  if (mesh.colors.size() == n) std::copy(mesh.colors.begin(), mesh.colors.end(), scene.colors.begin());
+  if (mesh.colors.size() == n)
+    std::copy(mesh.colors.begin(), mesh.colors.end(), scene.colors.begin());
   std::vector<float> floor_heights, heights;
   for (std::size_t v = 0; v < n; ++v) {
     const int inst = mesh.instances.empty() ? 0 : mesh.instances[v];
     const int label = mesh.labels.empty() ? 0 : mesh.labels[v];
     const auto it = object_of_instance.find(inst);
-    const int object = inst > 0 && label > 0 && it != object_of_instance.end() ? it->second : void_object;
+    const int object =
+        inst > 0 && label > 0 && it != object_of_instance.end() ? it->second : void_object;
     scene.vertex_object.push_back(object);
     scene.vertex_segment.push_back(object);
     scene.objects[object].bounds.extend(mesh.vertices[v].cast<double>());
@@ -232,7 +244,8 @@ Scene scene_from_scannet(const ScanNetScene& gt) {
                       static_cast<int>(std::floor(p.z()))},
                      static_cast<int>(fi)});
   }
-  std::stable_sort(keyed.begin(), keyed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::stable_sort(keyed.begin(), keyed.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
   for (std::size_t i = 0; i < keyed.size(); ++i) {
     const auto& face = mesh.faces[keyed[i].second];
     if (i == 0 || keyed[i].first != keyed[i - 1].first) {

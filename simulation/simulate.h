@@ -32,10 +32,10 @@ struct SimulationOptions {
 
 struct SimulationSummary {
   int frames = 0;
-  std::size_t objects = 0;                           // in the scene
-  std::size_t scene_vertices = 0, scene_faces = 0;   // of the whole scene
-  std::size_t gt_vertices = 0, gt_faces = 0;         // of the written (observed) ground truth
-  std::size_t gt_objects = 0;                        // objects with observed faces
+  std::size_t objects = 0;                          // in the scene
+  std::size_t scene_vertices = 0, scene_faces = 0;  // of the whole scene
+  std::size_t gt_vertices = 0, gt_faces = 0;        // of the written (observed) ground truth
+  std::size_t gt_objects = 0;                       // objects with observed faces
   double seconds = 0;
 };
 

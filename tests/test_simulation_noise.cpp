@@ -1,7 +1,6 @@
 // The depth sensor model: noise statistics against the model's sigma, quantisation, range
 // limits and drop-outs at depth discontinuities.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "simulation/depth_noise.h"

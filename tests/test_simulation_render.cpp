@@ -1,7 +1,6 @@
 // The rasterizer against analytic ray casts: depth of a plane, a rotated box and a finely
 // tessellated sphere; per-pixel object and class on a two-box scene; the mesh picture.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "simulation/rasterizer.h"
@@ -31,7 +30,8 @@ Eigen::Matrix4d looking_along_x(const Eigen::Vector3d& centre) {
 // World ray direction of pixel (u, v), scaled so that its camera-frame z is 1.
 Eigen::Vector3d ray(const Camera& c, int u, int v) {
   const Intrinsics& k = c.intrinsics;
-  return c.camera_to_world.block<3, 3>(0, 0) * Eigen::Vector3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
+  return c.camera_to_world.block<3, 3>(0, 0) *
+         Eigen::Vector3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
 }
 
 // Entry parameter of the ray o + t d into a box rotated by yaw about +Z around `pivot`
@@ -89,7 +89,8 @@ TEST_CASE("a box turned 30 degrees renders at the analytic ray-box depth", "[ren
   double worst = 0;
   for (int v = 0; v < 60; ++v) {
     for (int u = 0; u < 80; ++u) {
-      const double t = hit_box(camera.camera_to_world.block<3, 1>(0, 3), ray(camera, u, v), lo, hi, yaw, pivot);
+      const double t =
+          hit_box(camera.camera_to_world.block<3, 1>(0, 3), ray(camera, u, v), lo, hi, yaw, pivot);
       const bool rendered = r.face.at<int>(v, u) >= 0;
       if ((t > 0) != rendered) {
         ++mismatched_coverage;
@@ -118,9 +119,10 @@ TEST_CASE("a finely tessellated sphere renders within its tessellation error", "
     const double th = M_PI * i / n_lat;
     for (int j = 0; j < n_lon; ++j) {
       const double ph = 2 * M_PI * j / n_lon;
-      vertices.push_back((centre + radius * Eigen::Vector3d(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph),
-                                                            std::cos(th)))
-                             .cast<float>());
+      vertices.push_back(
+          (centre + radius * Eigen::Vector3d(std::sin(th) * std::cos(ph),
+                                             std::sin(th) * std::sin(ph), std::cos(th)))
+              .cast<float>());
     }
   }
   for (int i = 0; i < n_lat; ++i) {
@@ -139,7 +141,8 @@ TEST_CASE("a finely tessellated sphere renders within its tessellation error", "
     for (int u = 0; u < 96; ++u) {
       const Eigen::Vector3d d = ray(camera, u, v);
       // Ray-sphere: |t d - c|^2 = R^2.
-      const double a = d.squaredNorm(), bq = -2 * d.dot(centre), c = centre.squaredNorm() - radius * radius;
+      const double a = d.squaredNorm(), bq = -2 * d.dot(centre),
+                   c = centre.squaredNorm() - radius * radius;
       const double disc = bq * bq - 4 * a * c;
       if (disc <= 0) continue;
       const double t = (-bq - std::sqrt(disc)) / (2 * a);
@@ -156,7 +159,8 @@ TEST_CASE("a finely tessellated sphere renders within its tessellation error", "
   CHECK(checked > 1000);
 }
 
-TEST_CASE("every pixel of a two-box scene shows the object and class of the nearest box", "[render]") {
+TEST_CASE("every pixel of a two-box scene shows the object and class of the nearest box",
+          "[render]") {
   Scene scene;
   SceneBuilder b(scene);
   const Eigen::Vector3d lo0(0, 0, 0), hi0(0.5, 0.5, 0.9), lo1(0, 0, 0), hi1(1.2, 0.8, 0.75);
@@ -195,7 +199,8 @@ TEST_CASE("every pixel of a two-box scene shows the object and class of the near
   CHECK(wrong <= 3);       // pixel centres within rounding of a silhouette
 }
 
-TEST_CASE("render_mesh_rgb pictures a coloured mesh with its colours and a background", "[render]") {
+TEST_CASE("render_mesh_rgb pictures a coloured mesh with its colours and a background",
+          "[render]") {
   Mesh mesh;
   mesh.vertices = {{-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0}};
   mesh.colors = {{255, 0, 0}, {255, 0, 0}, {255, 0, 0}, {255, 0, 0}};

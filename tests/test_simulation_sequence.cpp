@@ -1,15 +1,14 @@
 // Whole sequences: byte-identical output for a seed whatever the thread count, exact panoptic
 // labels at error strength 0, a camera path that stays clear of objects, and ground truth that
 // round-trips through the ScanNet readers.
-#include <catch2/catch.hpp>
+#include <tbb/global_control.h>
 
+#include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
-
-#include <tbb/global_control.h>
 
 #include "io/error.h"
 #include "io/image.h"
@@ -142,7 +141,8 @@ TEST_CASE("the segmentation model at strength 0 gives the exact panoptic labels"
   CHECK(strong_differs);
 }
 
-TEST_CASE("the camera path stays in free space, at hand-held height, moving smoothly", "[sequence]") {
+TEST_CASE("the camera path stays in free space, at hand-held height, moving smoothly",
+          "[sequence]") {
   for (const SceneSize size : {SceneSize::kRoom, SceneSize::kApartment}) {
     const Scene scene = generate_scene(11, size, "s");
     CameraPathOptions po;
@@ -156,9 +156,14 @@ TEST_CASE("the camera path stays in free space, at hand-held height, moving smoo
       CHECK(c.z() >= 1.4 - 1e-9);
       CHECK(c.z() <= 1.7 + 1e-9);
       bool in_room = false;
-      for (const auto& room : scene.rooms) in_room = in_room || room.exteriorDistance(c.head<2>()) < 0.13;
+      for (const auto& room : scene.rooms)
+        in_room = in_room || room.exteriorDistance(c.head<2>()) < 0.13;
       CHECK(in_room);
-      for (const SceneObject& o : scene.objects) worst = std::min(worst, box_distance(o.bounds, c));
+      // Walls are checked by depth below: the camera walks through their door openings, which
+      // lie inside a wall's bounding box.
+      for (const SceneObject& o : scene.objects) {
+        if (o.category != 1) worst = std::min(worst, box_distance(o.bounds, c));
+      }
       const Eigen::Matrix3d r = poses[f].block<3, 3>(0, 0);
       CHECK((r.transpose() * r - Eigen::Matrix3d::Identity()).norm() < 1e-9);
       CHECK(r.determinant() == Approx(1.0));
@@ -168,7 +173,7 @@ TEST_CASE("the camera path stays in free space, at hand-held height, moving smoo
     CHECK(worst >= 0.3);
     CHECK(longest_step < 0.25);
     // Nothing is ever nearer the camera than the clearance.
-    for (std::size_t f = 0; f < poses.size(); f += 10) {
+    for (std::size_t f = 0; f < poses.size(); f += 5) {
       Camera camera;
       camera.intrinsics = {60, 60, 39.5, 29.5, 80, 60};
       camera.camera_to_world = poses[f];
@@ -202,7 +207,8 @@ TEST_CASE("the ground truth round-trips through the ScanNet readers", "[sequence
   // Each frame's label and instance images agree with the GT objects: a pixel's raw id maps to
   // the nyu40 class of the object named by its instance id.
   std::map<int, int> class_of_object;
-  for (const SceneObject& obj : scene.objects) class_of_object[static_cast<int>(&obj - scene.objects.data()) + 1] = obj.category;
+  for (const SceneObject& obj : scene.objects)
+    class_of_object[static_cast<int>(&obj - scene.objects.data()) + 1] = obj.category;
   const cv::Mat label = read_label_image((out / "label-filt" / "3.png").string());
   const cv::Mat instance = read_label_image((out / "instance-filt" / "3.png").string());
   REQUIRE(label.type() == CV_16U);
