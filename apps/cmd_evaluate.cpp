@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "apps/commands.h"
+#include "engine/mapper.h"
 #include "evaluation/panoptic_quality.h"
 #include "evaluation/report.h"
 #include "evaluation/transfer.h"
@@ -83,13 +84,16 @@ evaluation::LabelledPoints read_prediction(const std::filesystem::path& path) {
   std::string extension = path.extension().string();
   std::transform(extension.begin(), extension.end(), extension.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  if (extension != ".ply") {
+  if (extension != ".ply" && extension != ".vdb") {
     throw InputError(path.string(),
                      "unsupported prediction format (expected a .ply mesh with vertex "
-                     "properties instance and label)");
+                     "properties instance and label, or a .vdb map)");
   }
   if (!std::filesystem::exists(path)) throw InputError(path.string(), "prediction not found");
-  return evaluation::read_labelled_ply(path);
+  if (extension == ".ply") return evaluation::read_labelled_ply(path);
+  // A map: its surface, labelled by the voxel instances and the instance table's classes.
+  const Mesh mesh = Mapper::load(path).mesh();
+  return evaluation::LabelledPoints{mesh.vertices, mesh.instances, mesh.labels};
 }
 
 void run_evaluate(const EvaluateOptions& o) {
@@ -158,7 +162,7 @@ void add_evaluate_command(CLI::App& app) {
                   "scannet-labels.combined.tsv)")
       ->required();
   cmd->add_option("--prediction", options->prediction,
-                  "reconstructed mesh PLY with vertex instance and label ({scene} is replaced "
+                  "reconstructed mesh PLY with vertex instance and label, or a map .vdb ({scene} is replaced "
                   "by the scene name)");
   cmd->add_option("--protocol", options->protocol,
                   "default (panopticapi rules on vertices) or tut (the paper's evaluator)")

@@ -124,7 +124,8 @@ void run(const ReconstructArgs& a) {
     if (segmentation) {
       per_frame.push_back({{"frame", number}, {"detections", s.detections}, {"targets", s.targets},
                            {"matches", s.matches}, {"new_ids", s.new_instances},
-                           {"stuff_segments", s.stuff_segments}, {"warnings", seg.warnings.size()}});
+                           {"stuff_segments", s.stuff_segments}, {"outlier_voxels", s.outlier_voxels},
+                           {"warnings", seg.warnings.size()}});
     }
     if (progress) {
       const double el = seconds_since(t_loop), fps = (n + 1) / el;

@@ -9,5 +9,6 @@ void add_mesh_command(CLI::App& app);
 void add_info_command(CLI::App& app);
 void add_evaluate_command(CLI::App& app);
 void add_simulate_command(CLI::App& app);
+void add_render_command(CLI::App& app);
 
 }  // namespace pvdb::apps

@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   pvdb::apps::add_info_command(app);
   pvdb::apps::add_evaluate_command(app);
   pvdb::apps::add_simulate_command(app);
+  pvdb::apps::add_render_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

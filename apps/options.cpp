@@ -13,6 +13,8 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
   cmd.add_option("--scale", base.scale, "Input resolution as a fraction of the depth image (0.1, 0.5, 1)")
       ->capture_default_str();
   cmd.add_option("--pixel-stride", pixel_stride, "Use every k-th pixel (same as --scale 1/k)");
+  cmd.add_option("--label-band", base.label_band,
+                 "Voxels within this |sdf| (metres) of the surface take labels (0 = truncation)");
   cmd.add_flag("--carve", base.carve, "Also update allocated voxels in front of the band (free space)");
   cmd.add_flag("--no-color", no_color, "Do not integrate colour");
   cmd.add_option("--association", association, "hungarian | greedy")->capture_default_str();
@@ -23,6 +25,12 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
       ->capture_default_str();
   cmd.add_option("--greedy-iou", base.association.greedy_iou, "IoU a greedy match must exceed")
       ->capture_default_str();
+  cmd.add_option("--outliers", outliers, "Drop outlier voxels of detections: none | dbscan | gaussian")
+      ->capture_default_str();
+  cmd.add_option("--dbscan-min-cluster", base.outliers.dbscan_min_cluster, "DBSCAN: smallest kept cluster (voxels)")
+      ->capture_default_str();
+  cmd.add_option("--gaussian-confidence", base.outliers.gaussian_confidence,
+                 "Gaussian interval: kept probability mass")->capture_default_str();
   cmd.add_option("--min-segment-pixels", base.min_segment_pixels,
                  "Smaller segments (on the scaled image) are ignored")->capture_default_str();
   cmd.add_option("--class-threshold", base.class_threshold, "Eq. 2 theta: winning class share, else void")
@@ -46,6 +54,7 @@ MapperOptions MapperCliOptions::resolve() const {
   o.association.rule = t.rule;
   o.association.value = t.value;
   o.released_vote = released_vote;
+  o.outliers.filter = association::parse_outlier_filter(outliers);
   return o;
 }
 

@@ -12,7 +12,7 @@ struct MapperCliOptions {
   MapperOptions base;
   bool no_color = false;
   int pixel_stride = 0;
-  std::string association = "hungarian", likelihood = "iou", threshold = "paper";
+  std::string association = "hungarian", likelihood = "iou", threshold = "paper", outliers = "none";
   bool released_vote = false;
 
   void add_to(CLI::App& cmd);

@@ -68,19 +68,32 @@ void walk_leaf_cells(const Eigen::Vector3d& a, const Eigen::Vector3d& b, Visit&&
 }
 
 // Collects cells per thread, skipping immediate repeats (neighbouring pixels share leaves).
+// Packs a leaf cell into an integer key that sorts like the cell's (x, y, z).
+std::uint64_t cell_key(const Coord& c) {
+  auto part = [](int v) { return static_cast<std::uint64_t>(v + (1 << 20)) & 0x1FFFFF; };
+  return (part(c.x()) << 42) | (part(c.y()) << 21) | part(c.z());
+}
+
+Coord cell_of_key(std::uint64_t key) {
+  auto part = [](std::uint64_t v) { return static_cast<int>(v & 0x1FFFFF) - (1 << 20); };
+  return Coord(part(key >> 42), part(key >> 21), part(key));
+}
+
 struct CellCollector {
-  std::vector<Coord> cells;
-  Coord recent[4];
+  std::vector<std::uint64_t> keys;
+  std::uint64_t recent[4] = {~0ull, ~0ull, ~0ull, ~0ull};
   int next = 0;
-  CellCollector() {
-    for (auto& r : recent) r = Coord(std::numeric_limits<int>::min());
-  }
   void add(const Coord& c) {
-    for (const auto& r : recent)
-      if (r == c) return;
-    recent[next] = c;
+    const std::uint64_t key = cell_key(c);
+    for (const auto r : recent)
+      if (r == key) return;
+    recent[next] = key;
     next = (next + 1) & 3;
-    cells.push_back(c);
+    keys.push_back(key);
+  }
+  void sort_unique() {
+    std::sort(keys.begin(), keys.end());
+    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
   }
 };
 
@@ -171,12 +184,18 @@ std::vector<Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& gr
       }
     }
   });
-  std::vector<Coord> cells;
-  for (auto& c : collectors) cells.insert(cells.end(), c.cells.begin(), c.cells.end());
-  std::sort(cells.begin(), cells.end());
-  cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
-  for (auto& c : cells) c = origin_of_cell(c);
-  return cells;
+  std::vector<CellCollector*> parts;
+  for (auto& c : collectors) parts.push_back(&c);
+  tbb::parallel_for(std::size_t{0}, parts.size(), [&](std::size_t i) { parts[i]->sort_unique(); });
+  std::vector<std::uint64_t> keys;
+  for (auto* p : parts) {
+    const auto middle = keys.insert(keys.end(), p->keys.begin(), p->keys.end());
+    std::inplace_merge(keys.begin(), middle, keys.end());
+  }
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  std::vector<Coord> origins(keys.size());
+  for (std::size_t i = 0; i < keys.size(); ++i) origins[i] = origin_of_cell(cell_of_key(keys[i]));
+  return origins;
 }
 
 namespace {

@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "engine/detection_filter.h"
 #include "engine/integrator.h"
 #include "engine/preprocess.h"
 #include "grids/map_file.h"
@@ -57,6 +58,8 @@ nlohmann::json MapperOptions::to_json() const {
           {"threshold_value", association.value},
           {"threshold_multiplier", association.multiplier},
           {"greedy_iou", association.greedy_iou},
+          {"outliers", association::to_string(outliers.filter)},
+          {"label_band", label_band},
           {"min_segment_pixels", min_segment_pixels},
           {"class_threshold", class_threshold},
           {"vote_rule", released_vote ? "released" : "paper"},
@@ -67,6 +70,7 @@ struct Mapper::Impl {
   MapperOptions options;
   MapGrids grids;
   InstanceTable instances;
+  cv::Mat depth_scratch;  // the clipped depth of the current frame, reused across frames
 
   explicit Impl(const MapperOptions& o) : options(o) {
     MapSettings s;
@@ -116,7 +120,8 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   auto t0 = std::chrono::steady_clock::now();
   DepthFrame frame;
   frame.k = o.scale == 1.0 ? in.intrinsics : in.intrinsics.scaled(o.scale);
-  frame.depth = clip_depth(resample_nearest(in.depth, in.intrinsics, frame.k), o.depth_min, o.depth_max);
+  clip_depth(resample_nearest(in.depth, in.intrinsics, frame.k), o.depth_min, o.depth_max, m.depth_scratch);
+  frame.depth = m.depth_scratch;
   if (o.with_color && !in.color.empty()) frame.color = resample_nearest(in.color, in.intrinsics, frame.k);
   frame.camera_to_world = in.camera_to_world;
   stats.valid_pixels = static_cast<std::size_t>(cv::countNonZero(frame.depth));
@@ -156,6 +161,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   IntegrationOptions io;
   io.max_weight = o.max_weight;
   io.carve = o.carve;
+  io.label_band = static_cast<float>(o.label_band);
   const std::vector<openvdb::Coord> origins = band_leaf_origins(frame, m.grids, io);
   std::vector<openvdb::Coord> created;
   const std::vector<LeafSet> leaves = m.grids.touch_leaves(origins, &created);
@@ -172,6 +178,8 @@ FrameStats Mapper::integrate(const FrameInput& in) {
 
   // Associate thing detections; stuff segments take their class's persistent id.
   t0 = std::chrono::steady_clock::now();
+  stats.outlier_voxels = filter_detection_outliers(leaves, pass1.voxel_segment, labels.detection_of_segment,
+                                                   pass1.contingency, o.outliers, o.voxel_size);
   const association::AssociationResult matched =
       association::associate(pass1.contingency, o.association);
   std::vector<std::int32_t> instance_of_segment(seg->segments.size(), 0);
@@ -179,9 +187,13 @@ FrameStats Mapper::integrate(const FrameInput& in) {
     const Segment& segment = seg->segments[s];
     if (segment.is_thing) {
       const int d = labels.detection_of_segment[s];
-      if (d < 0) continue;
+      // A detection no voxel centre projects into (tiny or distant) has nothing to label.
+      if (d < 0 || pass1.contingency.detection_size[d] == 0) continue;
       std::int32_t id = matched.instance_for_detection[d];
-      if (id == 0) id = m.instances.create_thing(in.frame_number);
+      if (id == 0) {
+        id = m.instances.create_thing(in.frame_number);
+        ++stats.new_instances;
+      }
       instance_of_segment[s] = id;
     } else if (pixels[s] >= o.min_segment_pixels) {
       instance_of_segment[s] = m.instances.stuff_id(segment.category_id, in.frame_number);
@@ -195,7 +207,6 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   stats.detections = labels.num_detections;
   stats.targets = static_cast<int>(pass1.contingency.targets.size());
   stats.matches = matched.matches;
-  stats.new_instances = matched.new_instances;
   stats.associate_ms = ms_since(t0);
 
   t0 = std::chrono::steady_clock::now();

@@ -10,6 +10,7 @@
 #include <nlohmann/json_fwd.hpp>
 #include <opencv2/core.hpp>
 
+#include "association/outliers.h"
 #include "association/policy.h"
 #include "engine/instance_table.h"
 #include "io/camera.h"
@@ -28,7 +29,9 @@ struct MapperOptions {
   double depth_min = 0.1, depth_max = 5.0;
   float max_weight = 10000.0f;
   bool carve = false;
+  double label_band = 0.0;  // |sdf| (metres) within which a voxel takes the pixel's label; 0 = truncation
   association::AssociationOptions association;
+  association::OutlierOptions outliers;  // of detection voxels, before association
   int min_segment_pixels = 25;   // on the (scaled) integration grid
   double class_threshold = 0.45; // eq. 2's theta
   bool released_vote = false;    // eq. 1 flip sets W := w - W (released code) instead of w
@@ -51,6 +54,7 @@ struct FrameStats {
   double preprocess_ms = 0, band_ms = 0, integrate_ms = 0, associate_ms = 0, vote_ms = 0;
   std::size_t band_leaves = 0, valid_pixels = 0;
   int detections = 0, targets = 0, matches = 0, new_instances = 0, stuff_segments = 0;
+  std::size_t outlier_voxels = 0;
 };
 
 class Mapper {

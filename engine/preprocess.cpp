@@ -25,15 +25,14 @@ cv::Mat resample_nearest(const cv::Mat& image, const Intrinsics& in_k, const Int
   return out;
 }
 
-cv::Mat clip_depth(const cv::Mat& depth, double depth_min, double depth_max) {
-  cv::Mat out = depth.clone();
+void clip_depth(const cv::Mat& depth, double depth_min, double depth_max, cv::Mat& out) {
+  out.create(depth.rows, depth.cols, CV_32F);
   const float lo = static_cast<float>(depth_min), hi = static_cast<float>(depth_max);
   for (int v = 0; v < out.rows; ++v) {
+    const float* in = depth.ptr<float>(v);
     float* d = out.ptr<float>(v);
-    for (int u = 0; u < out.cols; ++u)
-      if (!(d[u] >= lo && d[u] <= hi)) d[u] = 0.0f;
+    for (int u = 0; u < out.cols; ++u) d[u] = in[u] >= lo && in[u] <= hi ? in[u] : 0.0f;
   }
-  return out;
 }
 
 }  // namespace pvdb

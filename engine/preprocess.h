@@ -17,7 +17,8 @@ struct PreprocessOptions {
 // through the continuous image coordinates of `in_k` (pixel centres at integers).
 cv::Mat resample_nearest(const cv::Mat& image, const Intrinsics& in_k, const Intrinsics& out_k);
 
-// Depth (CV_32F metres) with invalid and out-of-range values set to 0.
-cv::Mat clip_depth(const cv::Mat& depth, double depth_min, double depth_max);
+// Writes `depth` (CV_32F metres) to `out` with invalid and out-of-range values set to 0; `out`
+// keeps its buffer across calls when the size is unchanged (no per-frame page faults).
+void clip_depth(const cv::Mat& depth, double depth_min, double depth_max, cv::Mat& out);
 
 }  // namespace pvdb

@@ -1,9 +1,9 @@
 #include "io/segmentation_reader.h"
 
-#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <set>
 
 #include <nlohmann/json.hpp>
 
@@ -63,7 +63,10 @@ class PanopticReader : public SegmentationReader {
 
     SegmentationFrame frame;
     std::map<int, int> index_of_id;  // panoptic id -> segment index
+    std::set<int> listed;            // every integer id of the JSON, usable or not
     for (const auto& info : *infos) {
+      if (info.is_object() && info.contains("id") && info["id"].is_number_integer())
+        listed.insert(info["id"].get<int>());
       if (!info.is_object() || !info.contains("id") || !info["id"].is_number_integer() ||
           !info.contains("category_id") || !info["category_id"].is_number_integer()) {
         frame.warnings.push_back(json_path.string() + ": segment without integer id/category_id ignored");
@@ -102,8 +105,7 @@ class PanopticReader : public SegmentationReader {
       }
     }
     for (const auto& [id, unused] : missing) {
-      if (!std::any_of(infos->begin(), infos->end(),
-                       [&](const auto& info) { return info.value("id", -1) == id; })) {
+      if (!listed.count(id)) {
         frame.warnings.push_back(png.string() + ": segment id " + std::to_string(id) +
                                  " is not in the JSON (void)");
       }

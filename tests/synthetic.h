@@ -3,12 +3,14 @@
 // and axis-aligned boxes; every pixel also reports which primitive it hit.
 #include <cmath>
 #include <limits>
+#include <map>
 #include <vector>
 
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
 #include "io/camera.h"
+#include "io/segmentation.h"
 
 namespace pvdb::testing {
 
@@ -103,6 +105,22 @@ inline Rendered render(const std::vector<Primitive>& scene, const Intrinsics& k,
       r.ids.at<int>(v, u) = id;
     }
   return r;
+}
+
+// A 2D panoptic segmentation of a rendered frame: pixels showing primitive p get segment index
+// segment_of_primitive.at(p); misses and unlisted primitives are void (-1).
+inline SegmentationFrame segment_by_primitive(const Rendered& r,
+                                              const std::map<int, int>& segment_of_primitive,
+                                              std::vector<Segment> segments) {
+  SegmentationFrame seg;
+  seg.segment_index = cv::Mat(r.ids.rows, r.ids.cols, CV_32S, cv::Scalar(-1));
+  for (int v = 0; v < r.ids.rows; ++v)
+    for (int u = 0; u < r.ids.cols; ++u) {
+      const auto it = segment_of_primitive.find(r.ids.at<int>(v, u));
+      if (it != segment_of_primitive.end()) seg.segment_index.at<int>(v, u) = it->second;
+    }
+  seg.segments = std::move(segments);
+  return seg;
 }
 
 }  // namespace pvdb::testing

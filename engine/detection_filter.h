@@ -1,0 +1,22 @@
+#pragma once
+// Drops outlier voxels of each detection (DBSCAN or a Gaussian interval, association/outliers.h)
+// after pass 1: they are unlabelled for the vote and removed from the contingency table.
+#include <cstdint>
+#include <vector>
+
+#include "association/contingency.h"
+#include "association/outliers.h"
+#include "grids/map_grids.h"
+
+namespace pvdb {
+
+// voxel_segment: leaves x 512 segment per visible voxel (-1 none); detection_of_segment maps a
+// segment to its contingency row. Detection moments, when present, are refitted to the kept
+// voxels (metres, `voxel_size`). Returns the number of voxels dropped.
+std::size_t filter_detection_outliers(const std::vector<LeafSet>& leaves,
+                                      std::vector<std::int32_t>& voxel_segment,
+                                      const std::vector<int>& detection_of_segment,
+                                      association::Contingency& table,
+                                      const association::OutlierOptions& options, double voxel_size);
+
+}  // namespace pvdb

@@ -1,0 +1,464 @@
+// `panopticvdb reconstruct`, `mesh` and `info` end to end on a generated box room with two
+// spheres (exact depth), and the bad-input matrix through the command line: exit codes and the
+// one-line messages.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "fixtures.h"
+#include "io/ply.h"
+
+namespace fs = std::filesystem;
+using namespace pvdb;
+using namespace pvdb::testing;
+using nlohmann::json;
+
+namespace {
+
+CommandResult cli(const std::string& args, const fs::path& scratch) {
+  return run_command(std::string("'") + PVDB_CLI + "' " + args, scratch);
+}
+
+std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+
+json read_json(const fs::path& path) { return json::parse(read_text(path)); }
+
+// The 10-frame room with COCO panoptic files, generated once per test run.
+const fs::path& room() {
+  static const fs::path dir = [] {
+    const fs::path d = fresh_dir("cli_room");
+    write_room_sequence(d, 10, 160, 120, true);
+    return d;
+  }();
+  return dir;
+}
+
+// A private copy of the room (3 frames unless told) to break.
+fs::path room_copy(const std::string& name, int frames = 3) {
+  const fs::path d = fresh_dir(name);
+  write_room_sequence(d, frames, 160, 120, false);
+  return d;
+}
+
+// One reconstruction of the room into `name`, run once and shared by the tests that read it.
+struct Run {
+  fs::path out;
+  CommandResult result;
+};
+const Run& room_run(const std::string& name, const std::string& extra = "") {
+  static std::map<std::string, Run> runs;
+  auto it = runs.find(name);
+  if (it == runs.end()) {
+    const fs::path out = fresh_dir(name);
+    Run r{out, cli("reconstruct --sequence " + q(room()) + " --out " + q(out) + " " + extra,
+                   out / "log")};
+    it = runs.emplace(name, r).first;
+  }
+  return it->second;
+}
+
+// Unsigned distance from p to the nearest surface of the room scene.
+double scene_distance(const Eigen::Vector3d& p) {
+  double best = 1e9;
+  for (const Primitive& s : room_scene()) {
+    if (s.kind == Primitive::kSphere) {
+      best = std::min(best, std::abs((p - s.a).norm() - s.b.x()));
+    } else {
+      for (int i = 0; i < 3; ++i)
+        best = std::min({best, std::abs(p[i] - s.a[i]), std::abs(p[i] - s.b[i])});
+    }
+  }
+  return best;
+}
+
+// Which primitive of the room a point lies on (1 room, 2 and 3 the spheres).
+int nearest_primitive(const Eigen::Vector3d& p) {
+  int id = 1;
+  double best = 1e9;
+  for (const Primitive& s : room_scene()) {
+    double d = 1e9;
+    if (s.kind == Primitive::kSphere) {
+      d = std::abs((p - s.a).norm() - s.b.x());
+    } else {
+      for (int i = 0; i < 3; ++i)
+        d = std::min({d, std::abs(p[i] - s.a[i]), std::abs(p[i] - s.b[i])});
+    }
+    if (d < best) best = d, id = s.id;
+  }
+  return id;
+}
+
+}  // namespace
+
+TEST_CASE("reconstruct: map.vdb, mesh.ply and report.json of a generated room") {
+  const Run& run = room_run("cli_out_basic");
+  INFO(run.result.err);
+  REQUIRE(run.result.exit_code == 0);
+  CHECK_THAT(run.result.out, Catch::StartsWith("10 frames integrated (0 skipped)"));
+  REQUIRE(fs::exists(run.out / "map.vdb"));
+  REQUIRE(fs::exists(run.out / "mesh.ply"));
+  REQUIRE(fs::exists(run.out / "report.json"));
+  CHECK_FALSE(fs::exists(run.out / "instances.json"));  // only with a segmentation
+
+  const json report = read_json(run.out / "report.json");
+  CHECK(report["layout"] == "scannet");
+  CHECK(report["frames"]["in_sequence"] == 10);
+  CHECK(report["frames"]["integrated"] == 10);
+  CHECK(report["frames"]["skipped_pose"] == 0);
+  CHECK(report["frames"]["skipped_bad_input"] == 0);
+  CHECK(report["options"]["voxel_size"] == 0.05);
+  const std::size_t observed = report["map"]["observed_voxels"], leaves = report["map"]["leaves"];
+  // Each frame sees about 5-10 m^2 of wall, floor and spheres (58 x 45 degree view, 2-3 m away);
+  // the band is +-0.15 m, 6 voxels deep at 400 voxels per m^2 and voxel layer.
+  CHECK(observed > 8000);
+  CHECK(observed < 40000);
+  CHECK(leaves * 512 >= observed);
+  CHECK(report["map"]["memory_bytes"].get<double>() > 0);
+  for (const char* stage : {"read", "preprocess", "band", "integrate", "associate", "vote"}) {
+    INFO(stage);
+    REQUIRE(report["timings_ms_per_frame"].contains(stage));
+    CHECK(report["timings_ms_per_frame"][stage].get<double>() >= 0);
+  }
+  CHECK(report["timings_ms_per_frame"]["integrate"].get<double>() > 0);
+  CHECK(report["mesh_ms"].get<double>() > 0);
+
+  // The mesh lies on the analytic surfaces and carries their colours.
+  const Mesh mesh = read_ply(run.out / "mesh.ply");
+  REQUIRE(mesh.vertices.size() == report["mesh"]["vertices"].get<std::size_t>());
+  REQUIRE(mesh.vertices.size() > 1000);
+  REQUIRE(mesh.colors.size() == mesh.vertices.size());
+  double sum2 = 0, worst = 0;
+  int red = 0, on_red = 0, green = 0, on_green = 0;
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const Eigen::Vector3d p = mesh.vertices[i].cast<double>();
+    const double d = scene_distance(p);
+    sum2 += d * d;
+    worst = std::max(worst, d);
+    const auto& c = mesh.colors[i];
+    const int id = nearest_primitive(p);
+    if (id == 2) ++on_red, red += c[0] > 150 && c[1] < 90;
+    if (id == 3) ++on_green, green += c[1] > 150 && c[0] < 90;
+  }
+  const double rms = std::sqrt(sum2 / mesh.vertices.size());
+  CHECK(rms < 0.2 * 0.05);
+  CHECK(worst < 0.05);
+  REQUIRE(on_red > 50);
+  REQUIRE(on_green > 50);
+  CHECK(red > 0.8 * on_red);  // edges blend with the wall behind
+  CHECK(green > 0.8 * on_green);
+}
+
+TEST_CASE("reconstruct: --threads 1 and --threads 2 give byte-identical meshes and maps") {
+  const Run& one = room_run("cli_out_t1", "--threads 1");
+  const Run& two = room_run("cli_out_t2", "--threads 2");
+  REQUIRE(one.result.exit_code == 0);
+  REQUIRE(two.result.exit_code == 0);
+  CHECK(read_text(one.out / "mesh.ply") == read_text(two.out / "mesh.ply"));
+  const json a = read_json(one.out / "report.json"), b = read_json(two.out / "report.json");
+  CHECK(a["map"]["observed_voxels"] == b["map"]["observed_voxels"]);
+  CHECK(a["map"]["leaves"] == b["map"]["leaves"]);
+  CHECK(read_text(one.out / "mesh.ply") == read_text(room_run("cli_out_basic").out / "mesh.ply"));
+}
+
+TEST_CASE("mesh and info commands on a saved map") {
+  const Run& run = room_run("cli_out_basic");
+  REQUIRE(run.result.exit_code == 0);
+  const fs::path again = run.out / "again.ply";
+  const CommandResult m =
+      cli("mesh " + q(run.out / "map.vdb") + " " + q(again), run.out / "log_mesh");
+  INFO(m.err);
+  REQUIRE(m.exit_code == 0);
+  const json report = read_json(run.out / "report.json");
+  CHECK_THAT(m.out,
+             Catch::StartsWith(std::to_string(report["mesh"]["vertices"].get<std::size_t>()) +
+                               " vertices, "));
+  // The map round trip is exact: the reloaded map meshes to the same bytes.
+  CHECK(read_text(again) == read_text(run.out / "mesh.ply"));
+
+  const CommandResult i = cli("info " + q(run.out / "map.vdb"), run.out / "log_info");
+  INFO(i.err);
+  REQUIRE(i.exit_code == 0);
+  const json info = json::parse(i.out);
+  CHECK(info["voxel_size"] == 0.05);
+  CHECK(info["truncation"].get<double>() == Approx(0.15));
+  CHECK(info["format_version"] == 1);
+  CHECK(info["observed_voxels"] == report["map"]["observed_voxels"]);
+  CHECK(info["leaves"] == report["map"]["leaves"]);
+  std::vector<std::string> names;
+  for (const auto& g : info["grids"]) {
+    names.push_back(g["name"]);
+    CHECK(g["active_voxels"].get<std::size_t>() >=
+          report["map"]["observed_voxels"].get<std::size_t>());
+    // The room spans -2..2 m in x and y, 0..2.5 m in z; the band reaches 3 voxels past it.
+    for (int a = 0; a < 3; ++a) {
+      CHECK(g["bbox_min_m"][a].get<double>() >= (a == 2 ? 0.0 : -2.0) - 0.2);
+      CHECK(g["bbox_max_m"][a].get<double>() <= (a == 2 ? 2.5 : 2.0) + 0.2);
+    }
+  }
+  CHECK(names ==
+        std::vector<std::string>{"tsdf", "weight", "instance", "instance_weight", "color"});
+  CHECK(info["options"]["voxel_size"] == 0.05);
+
+  const fs::path missing = run.out / "no_map.vdb";
+  const CommandResult bad = cli("info " + q(missing), run.out / "log_info_bad");
+  CHECK(bad.exit_code == 1);
+  CHECK_THAT(bad.err, Catch::StartsWith("error: " + missing.string() + ": "));
+  const CommandResult bad_mesh =
+      cli("mesh " + q(missing) + " " + q(run.out / "x.ply"), run.out / "log_mesh_bad");
+  CHECK(bad_mesh.exit_code == 1);
+  CHECK_THAT(bad_mesh.err, Catch::StartsWith("error: " + missing.string() + ": "));
+  CHECK_FALSE(fs::exists(run.out / "x.ply"));
+}
+
+namespace {
+
+// Runs /usr/bin/python3 with pyopenvdb on `script` (argv[1] = map); empty when it can't import.
+bool have_pyopenvdb(const fs::path& scratch) {
+  return run_command("/usr/bin/python3 -c 'import pyopenvdb'", scratch).exit_code == 0;
+}
+
+}  // namespace
+
+TEST_CASE("pyopenvdb reads the float and vector grids and the file metadata of map.vdb") {
+  const Run& run = room_run("cli_out_basic");
+  REQUIRE(run.result.exit_code == 0);
+  if (!have_pyopenvdb(run.out / "log_py")) {
+    WARN("skipped: /usr/bin/python3 cannot import pyopenvdb (Debian python3-openvdb)");
+    return;
+  }
+  write_text(run.out / "read_grids.py", R"(import sys, json, pyopenvdb as vdb
+path = sys.argv[1]
+meta = vdb.readMetadata(path)
+print("voxel_size", meta["voxel_size"])
+print("truncation", meta["truncation"])
+print("format_version", meta["format_version"])
+print("instances_json", len(json.loads(meta["instances"])["instances"]))
+print("options_voxel_size", json.loads(meta["options"])["voxel_size"])
+for name in ["tsdf", "weight", "instance_weight", "color"]:
+    g = vdb.read(path, name)
+    n = 0
+    for item in g.citerOnValues():
+        n += item.count
+    print(name, type(g).__name__, g.activeVoxelCount(), n, g.transform.voxelSize()[0])
+)");
+  const CommandResult py =
+      run_command("/usr/bin/python3 " + q(run.out / "read_grids.py") + " " + q(run.out / "map.vdb"),
+                  run.out / "log_py");
+  INFO(py.err);
+  REQUIRE(py.exit_code == 0);
+  const json report = read_json(run.out / "report.json");
+  const CommandResult i = cli("info " + q(run.out / "map.vdb"), run.out / "log_info_py");
+  const json info = json::parse(i.out);
+  std::istringstream lines(py.out);
+  std::map<std::string, std::vector<std::string>> got;
+  for (std::string line; std::getline(lines, line);) {
+    std::istringstream words(line);
+    std::string key, w;
+    words >> key;
+    while (words >> w) got[key].push_back(w);
+  }
+  CHECK(std::stod(got["voxel_size"].at(0)) == 0.05);
+  CHECK(std::stod(got["truncation"].at(0)) == Approx(0.15));
+  CHECK(got["format_version"].at(0) == "1");
+  CHECK(got["instances_json"].at(0) == "0");
+  CHECK(std::stod(got["options_voxel_size"].at(0)) == 0.05);
+  const std::map<std::string, std::string> types{{"tsdf", "FloatGrid"},
+                                                 {"weight", "FloatGrid"},
+                                                 {"instance_weight", "FloatGrid"},
+                                                 {"color", "Vec3SGrid"}};
+  for (const auto& [name, type] : types) {
+    INFO(name);
+    REQUIRE(got[name].size() == 4);
+    CHECK(got[name][0] == type);
+    std::size_t expected = 0;
+    for (const auto& g : info["grids"])
+      if (g["name"] == name) expected = g["active_voxels"];
+    CHECK(std::stoul(got[name][1]) == expected);
+    CHECK(std::stoul(got[name][2]) == expected);  // every active value was read
+    CHECK(std::stod(got[name][3]) == Approx(0.05));
+  }
+}
+
+// Debian's pyopenvdb (OpenVDB 10) wraps only Bool, Float and Vec3S grids: the int32 `instance`
+// grid (and even readAllGridMetadata on the file) raises "Tree_int32_5_4_3 is not a supported
+// OpenVDB grid type". Issue 2 asks for every grid to be readable; kept visible until the grid
+// type or the file layout changes.
+TEST_CASE("pyopenvdb reads the instance grid of map.vdb", "[!mayfail]") {
+  const Run& run = room_run("cli_out_basic");
+  REQUIRE(run.result.exit_code == 0);
+  if (!have_pyopenvdb(run.out / "log_py_instance")) {
+    WARN("skipped: /usr/bin/python3 cannot import pyopenvdb (Debian python3-openvdb)");
+    return;
+  }
+  const CommandResult py = run_command(
+      "/usr/bin/python3 -c 'import sys, pyopenvdb as vdb; g = vdb.read(sys.argv[1], \"instance\"); "
+      "print(g.activeVoxelCount())' " +
+          q(run.out / "map.vdb"),
+      run.out / "log_py_instance");
+  INFO(py.err);
+  CHECK(py.exit_code == 0);
+}
+
+TEST_CASE("reconstruct: a -inf pose frame is skipped with a warning and counted") {
+  const fs::path seq = room_copy("cli_seq_inf_pose", 4);
+  const fs::path pose = pose_file(seq, Layout::kScanNet, 2);
+  write_text(
+      pose, "-inf -inf -inf -inf\n-inf -inf -inf -inf\n-inf -inf -inf -inf\n-inf -inf -inf -inf\n");
+  const fs::path out = fresh_dir("cli_out_inf_pose");
+  const CommandResult r = cli("reconstruct --sequence " + q(seq) + " --out " + q(out), out / "log");
+  INFO(r.err);
+  CHECK(r.exit_code == 0);
+  CHECK(r.err == "warning: " + pose.string() + ": non-finite pose, frame skipped\n");
+  const json report = read_json(out / "report.json");
+  CHECK(report["frames"]["integrated"] == 3);
+  CHECK(report["frames"]["skipped_pose"] == 1);
+  CHECK_THAT(r.out, Catch::StartsWith("3 frames integrated (1 skipped)"));
+}
+
+TEST_CASE("reconstruct: bad input through the command line") {
+  const fs::path scratch = fresh_dir("cli_bad");
+  auto reconstruct = [&](const fs::path& seq, const fs::path& out, const std::string& extra = "") {
+    return cli("reconstruct --sequence " + q(seq) + " --out " + q(out) + " " + extra,
+               scratch / "log");
+  };
+  const fs::path out = scratch / "out";
+
+  SECTION("missing sequence directory") {
+    const fs::path seq = scratch / "nowhere";
+    const CommandResult r = reconstruct(seq, out);
+    CHECK(r.exit_code == 1);
+    CHECK(r.err == "error: " + seq.string() + ": sequence directory does not exist\n");
+    CHECK_FALSE(fs::exists(out));
+  }
+  SECTION("missing intrinsics") {
+    const fs::path seq = room_copy("cli_seq_no_k");
+    fs::remove_all(seq / "intrinsic");
+    const CommandResult r = reconstruct(seq, out);
+    CHECK(r.exit_code == 1);
+    CHECK(r.err == "error: " + (seq / "intrinsic" / "intrinsic_depth.txt").string() +
+                       ": depth intrinsics are missing\n");
+  }
+  SECTION("corrupt depth PNG: an error, or with --skip-bad-frames a warning") {
+    const fs::path seq = room_copy("cli_seq_bad_png");
+    const fs::path depth = depth_file(seq, Layout::kScanNet, 1);
+    truncate_file(depth, fs::file_size(depth) / 3);
+    const CommandResult r = reconstruct(seq, out);
+    CHECK(r.exit_code == 1);
+    CHECK_THAT(r.err, Catch::Contains("error: " + depth.string() + ": cannot decode image"));
+    CHECK_FALSE(fs::exists(out / "map.vdb"));
+    CHECK_FALSE(fs::exists(out / "report.json"));
+
+    const CommandResult s = reconstruct(seq, out, "--skip-bad-frames");
+    INFO(s.err);
+    CHECK(s.exit_code == 0);
+    CHECK_THAT(s.err, Catch::Contains("warning: " + depth.string() + ": cannot decode image"));
+    CHECK_THAT(s.err, Catch::Contains("frame skipped\n"));
+    const json report = read_json(out / "report.json");
+    CHECK(report["frames"]["integrated"] == 2);
+    CHECK(report["frames"]["skipped_bad_input"] == 1);
+    CHECK(fs::exists(out / "map.vdb"));
+  }
+  SECTION("output directory that cannot be created") {
+    write_text(scratch / "a_file", "x");
+    const fs::path bad_out = scratch / "a_file" / "out";
+    const CommandResult r = reconstruct(room(), bad_out);
+    CHECK(r.exit_code == 1);
+    CHECK(r.err == "error: " + bad_out.string() + ": cannot create output directory\n");
+  }
+  SECTION("unknown --segmentation value") {
+    const CommandResult r = reconstruct(room(), out, "--segmentation coco");
+    CHECK(r.exit_code == 1);
+    CHECK(r.err == "error: --segmentation: must be none, panoptic or scannet-gt, not 'coco'\n");
+  }
+  SECTION("--scale 0") {
+    const CommandResult r = reconstruct(room(), out, "--scale 0");
+    CHECK(r.exit_code == 1);
+    CHECK(r.err == "error: --scale must be in (0, 1]\n");
+  }
+  SECTION("scannet-gt without --label-map") {
+    const CommandResult r = reconstruct(room(), out, "--segmentation scannet-gt");
+    CHECK(r.exit_code == 1);
+    CHECK(r.err == "error: --label-map: required with --segmentation scannet-gt\n");
+  }
+  SECTION("empty sequence") {
+    const fs::path seq = scratch / "empty";
+    fs::create_directories(seq / "depth");
+    fs::create_directories(seq / "pose");
+    write_intrinsics(seq, Layout::kScanNet, test_camera());
+    const CommandResult r = reconstruct(seq, out);
+    CHECK(r.exit_code == 1);
+    CHECK(r.err == "error: " + seq.string() + ": sequence holds no depth frames\n");
+  }
+  SECTION("every pose invalid") {
+    const fs::path seq = room_copy("cli_seq_all_bad_poses");
+    for (int n = 0; n < 3; ++n)
+      write_text(pose_file(seq, Layout::kScanNet, n),
+                 n == 1 ? "2 0 0 0\n0 2 0 0\n0 0 2 0\n0 0 0 1\n"
+                        : "nan nan nan nan\n0 1 0 0\n0 0 1 0\n0 0 0 1\n");
+    const CommandResult r = reconstruct(seq, out);
+    CHECK(r.exit_code == 1);
+    CHECK_THAT(r.err, Catch::Contains("warning: " + pose_file(seq, Layout::kScanNet, 1).string() +
+                                      ": non-rigid pose, frame skipped\n"));
+    CHECK_THAT(r.err,
+               Catch::EndsWith("error: " + seq.string() + ": no frame could be integrated\n"));
+    CHECK_FALSE(fs::exists(out / "map.vdb"));
+  }
+}
+
+TEST_CASE("reconstruct --segmentation panoptic: instances.json and per-frame association stats") {
+  const Run& run = room_run("cli_out_panoptic", "--segmentation panoptic");
+  INFO(run.result.err);
+  REQUIRE(run.result.exit_code == 0);
+  CHECK(run.result.err.empty());  // every segment id is known
+  REQUIRE(fs::exists(run.out / "instances.json"));
+  const json report = read_json(run.out / "report.json");
+  CHECK(report["segmentation"] == "panoptic");
+  CHECK(report["segmentation_warnings"] == 0);
+  const json& per_frame = report["per_frame"];
+  REQUIRE(per_frame.size() == 10);
+  for (std::size_t i = 0; i < per_frame.size(); ++i) {
+    INFO("frame " << i);
+    const json& f = per_frame[i];
+    CHECK(f["frame"] == static_cast<int>(i));
+    CHECK(f["detections"] == 2);  // the two spheres; the room is stuff
+    CHECK(f["stuff_segments"] == 1);
+    CHECK(f["new_ids"] == (i == 0 ? 2 : 0));
+    CHECK(f["matches"] == (i == 0 ? 0 : 2));
+    CHECK(f["targets"] == (i == 0 ? 0 : 2));
+  }
+  // One wall instance (stuff) and one instance per sphere, with the right classes.
+  const json table = read_json(run.out / "instances.json");
+  REQUIRE(table["instances"].size() == 3);
+  std::map<int, int> things_by_class;
+  int walls = 0;
+  for (const auto& inst : table["instances"]) {
+    if (!inst["thing"].get<bool>()) {
+      ++walls;
+      CHECK(inst["class"] == 1);
+    } else {
+      ++things_by_class[inst["class"].get<int>()];
+    }
+    CHECK(inst["first_frame"] == 0);
+    CHECK(inst["last_frame"] == 9);
+  }
+  CHECK(walls == 1);
+  CHECK(things_by_class == std::map<int, int>{{5, 1}, {7, 1}});
+  CHECK(report["map"]["instances"] == 3);
+
+  // Mesh labels follow the surfaces: sphere 2 chair (5), sphere 3 table (7), the room wall (1).
+  const Mesh mesh = read_ply(run.out / "mesh.ply");
+  REQUIRE(mesh.labels.size() == mesh.vertices.size());
+  std::map<int, int> right, total;
+  const std::map<int, int> label_of{{1, 1}, {2, 5}, {3, 7}};
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const int id = nearest_primitive(mesh.vertices[i].cast<double>());
+    ++total[id];
+    right[id] += mesh.labels[i] == label_of.at(id);
+  }
+  for (int id : {1, 2, 3}) {
+    INFO("primitive " << id);
+    REQUIRE(total[id] > 50);
+    CHECK(right[id] > 0.9 * total[id]);
+  }
+}
