@@ -1,5 +1,7 @@
 #include "grids/map_file.h"
 
+#include <cmath>
+
 #include "io/atomic_file.h"
 #include "io/error.h"
 
@@ -8,13 +10,20 @@ namespace fs = std::filesystem;
 
 void save_map(const fs::path& path, const MapFile& map) {
   const MapGrids& g = map.grids;
-  openvdb::GridPtrVec grids{g.tsdf, g.weight, g.instance, g.instance_weight};
+  // The instance ids go to disk as a float grid (exact for ids below 2^24): Debian's pyopenvdb
+  // wraps only bool, float and Vec3s grids, and the file must open in OpenVDB's own Python module.
+  openvdb::FloatGrid::Ptr instance_on_disk =
+      openvdb::FloatGrid::create(openvdb::FloatTree::Ptr(new openvdb::FloatTree(g.instance->tree())));
+  instance_on_disk->setName("instance");
+  instance_on_disk->setTransform(g.instance->transform().copy());
+  openvdb::GridPtrVec grids{g.tsdf, g.weight, instance_on_disk, g.instance_weight};
   if (g.color) grids.push_back(g.color);
   openvdb::MetaMap meta;
   meta.insertMeta("voxel_size", openvdb::DoubleMetadata(g.settings.voxel_size));
   meta.insertMeta("truncation", openvdb::DoubleMetadata(g.settings.truncation));
   meta.insertMeta("format_version", openvdb::Int32Metadata(kMapFormatVersion));
   meta.insertMeta("writer", openvdb::StringMetadata("PanopticVDB"));
+  meta.insertMeta("instance_encoding", openvdb::StringMetadata("float32 holding integer ids"));
   meta.insertMeta("options", openvdb::StringMetadata(map.options_json));
   meta.insertMeta("instances", openvdb::StringMetadata(map.instances_json));
   write_atomically_via_path(path, [&](const fs::path& tmp) {
@@ -39,6 +48,26 @@ typename GridT::Ptr require_grid(const openvdb::GridPtrVecPtr& grids, const std:
     return typed;
   }
   throw InputError(path.string(), "map lacks the '" + name + "' grid (not a PanopticVDB map?)");
+}
+
+// The instance grid as written by save_map (float holding integer ids) or as an int32 grid.
+openvdb::Int32Grid::Ptr read_instance_grid(const openvdb::GridPtrVecPtr& grids, const fs::path& path) {
+  for (const auto& g : *grids) {
+    if (g->getName() != "instance") continue;
+    if (auto ints = openvdb::gridPtrCast<openvdb::Int32Grid>(g)) return ints;
+    auto floats = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
+    if (!floats) throw InputError(path.string(), "grid 'instance' must hold int32 or float ids");
+    for (auto it = floats->cbeginValueOn(); it; ++it) {
+      const float v = *it;
+      if (!(v >= 0 && v < 16777216.0f) || v != std::floor(v))
+        throw InputError(path.string(), "grid 'instance' holds a value that is not an instance id");
+    }
+    auto ints = openvdb::Int32Grid::create(openvdb::Int32Tree::Ptr(new openvdb::Int32Tree(floats->tree())));
+    ints->setName("instance");
+    ints->setTransform(floats->transform().copy());
+    return ints;
+  }
+  throw InputError(path.string(), "map lacks the 'instance' grid (not a PanopticVDB map?)");
 }
 
 template <typename MetaT>
@@ -74,7 +103,7 @@ MapFile load_map(const fs::path& path) {
   map.grids.settings.truncation = require_meta<openvdb::DoubleMetadata>(*meta, "truncation", path);
   map.grids.tsdf = require_grid<openvdb::FloatGrid>(grids, "tsdf", path);
   map.grids.weight = require_grid<openvdb::FloatGrid>(grids, "weight", path);
-  map.grids.instance = require_grid<openvdb::Int32Grid>(grids, "instance", path);
+  map.grids.instance = read_instance_grid(grids, path);
   map.grids.instance_weight = require_grid<openvdb::FloatGrid>(grids, "instance_weight", path);
   for (const auto& g : *grids) {
     if (g->getName() == "color") map.grids.color = openvdb::gridPtrCast<openvdb::Vec3SGrid>(g);

@@ -143,13 +143,23 @@ SimulationSummary simulate(const Scene& scene, const SimulationOptions& o) {
   std::vector<std::int32_t> segment_of_vertex;
   std::vector<std::array<std::int32_t, 3>> faces;
   std::vector<std::set<int>> segments_of_object(objects);
+  // Coincident vertices (the seams where separately built parts meet) are welded into the first
+  // one, as in ScanNet's meshes: one position, one vertex, one label.
+  std::map<std::array<float, 3>, std::int32_t> vertex_at;
   for (std::size_t fi = 0; fi < scene.faces.size(); ++fi) {
     if (!seen[fi].load(std::memory_order_relaxed)) continue;
     std::array<std::int32_t, 3> face;
     for (int c = 0; c < 3; ++c) {
       const int v = scene.faces[fi][c];
       if (remap[v] < 0) {
-        remap[v] = static_cast<std::int32_t>(vertices.size());
+        const Eigen::Vector3f& p = scene.vertices[v];
+        const auto [at, inserted] =
+            vertex_at.emplace(std::array<float, 3>{p.x(), p.y(), p.z()}, static_cast<std::int32_t>(vertices.size()));
+        remap[v] = at->second;
+        if (!inserted) {
+          face[c] = remap[v];
+          continue;
+        }
         vertices.push_back(scene.vertices[v]);
         colors.push_back(scene.colors[v]);
         segment_of_vertex.push_back(scene.vertex_segment[v]);
@@ -157,7 +167,7 @@ SimulationSummary simulate(const Scene& scene, const SimulationOptions& o) {
       }
       face[c] = remap[v];
     }
-    faces.push_back(face);
+    if (face[0] != face[1] && face[1] != face[2] && face[0] != face[2]) faces.push_back(face);
   }
   std::vector<SegGroup> groups;
   std::map<std::string, int> count_by_raw;

@@ -280,11 +280,9 @@ for name in ["tsdf", "weight", "instance_weight", "color"]:
   }
 }
 
-// Debian's pyopenvdb (OpenVDB 10) wraps only Bool, Float and Vec3S grids: the int32 `instance`
-// grid (and even readAllGridMetadata on the file) raises "Tree_int32_5_4_3 is not a supported
-// OpenVDB grid type". Issue 2 asks for every grid to be readable; kept visible until the grid
-// type or the file layout changes.
-TEST_CASE("pyopenvdb reads the instance grid of map.vdb", "[!mayfail]") {
+// Debian's pyopenvdb (OpenVDB 10) wraps only Bool, Float and Vec3S grids, so map.vdb stores the
+// instance ids as a float grid of exact integers; Python must read it with the map's topology.
+TEST_CASE("pyopenvdb reads the instance grid of map.vdb", "[cli][vdb]") {
   const Run& run = room_run("cli_out_basic");
   REQUIRE(run.result.exit_code == 0);
   if (!have_pyopenvdb(run.out / "log_py_instance")) {
@@ -293,11 +291,17 @@ TEST_CASE("pyopenvdb reads the instance grid of map.vdb", "[!mayfail]") {
   }
   const CommandResult py = run_command(
       "/usr/bin/python3 -c 'import sys, pyopenvdb as vdb; g = vdb.read(sys.argv[1], \"instance\"); "
-      "print(g.activeVoxelCount())' " +
+      "w = vdb.read(sys.argv[1], \"weight\"); "
+      "vals = [v.value for v in g.iterOnValues()]; "
+      "assert all(x >= 0 and x == int(x) for x in vals); "
+      "print(g.activeVoxelCount(), w.activeVoxelCount())' " +
           q(run.out / "map.vdb"),
       run.out / "log_py_instance");
   INFO(py.err);
-  CHECK(py.exit_code == 0);
+  REQUIRE(py.exit_code == 0);
+  const json report = read_json(run.out / "report.json");
+  const std::string observed = std::to_string(report["map"]["observed_voxels"].get<long long>());
+  CHECK(py.out == observed + " " + observed + "\n");
 }
 
 TEST_CASE("reconstruct: a -inf pose frame is skipped with a warning and counted") {
