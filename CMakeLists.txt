@@ -10,7 +10,10 @@ endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
-  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  # Paths relative to the source tree in the cache key, so a fresh clone elsewhere (as CI makes)
+  # still hits the cache that earlier builds on this machine filled.
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${PROJECT_SOURCE_DIR}
+      CCACHE_NOHASHDIR=true ${CCACHE_PROGRAM})
 endif()
 
 # Debian ships OpenVDB's find module here rather than a config package.
@@ -26,6 +29,21 @@ find_package(Catch2 2 REQUIRED)
 
 add_compile_options(-Wall -Wextra)
 
+# Optional instrumented builds (scripts/sanitize, scripts/fuzz); the default build is unaffected.
+# PVDB_SANITIZE: a -fsanitize list, e.g. "address,undefined"; every error aborts except UBSan's
+# alignment check, left recoverable so scripts/ubsan.supp can silence oneTBB's header.
+set(PVDB_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address,undefined (empty: none)")
+if(PVDB_SANITIZE)
+  add_compile_options(-fsanitize=${PVDB_SANITIZE} -fno-sanitize-recover=all
+                      -fsanitize-recover=alignment -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${PVDB_SANITIZE})
+endif()
+# PVDB_FUZZ: coverage-instrument everything for libFuzzer and add the tests/fuzz targets (clang).
+option(PVDB_FUZZ "Build the libFuzzer targets of tests/fuzz (needs clang)" OFF)
+if(PVDB_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 add_subdirectory(io)
 add_subdirectory(association)
 add_subdirectory(grids)
@@ -36,3 +54,6 @@ add_subdirectory(apps)
 
 enable_testing()
 add_subdirectory(tests)
+if(PVDB_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()

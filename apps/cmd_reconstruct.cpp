@@ -1,10 +1,17 @@
 // panopticvdb reconstruct: integrate a posed RGB-D sequence (optionally with 2D panoptic
 // segmentations) into a map; write map.vdb, mesh.ply, report.json (+ instances.json).
+// With --checkpoint-every N it keeps OUT/checkpoint/ (map.vdb + checkpoint.json) from which
+// --resume continues a killed run to the same outputs; --max-voxels stops a runaway map.
+#include <fcntl.h>
+#include <stdio.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
@@ -31,7 +38,20 @@ struct ReconstructArgs {
   bool skip_bad_frames = false;
   std::string segmentation = "none", segmentation_dir, categories, label_map;
   std::string mesh_color = "rgb";
+  std::string frame_log;
+  int checkpoint_every = 0;
+  std::size_t max_voxels = 0;
+  bool resuming = false;
+  std::string resume;  // directory holding checkpoint/; empty = --out
 };
+
+// Resident set size of this process from /proc/self/statm (0 where that file is missing).
+std::size_t resident_bytes() {
+  std::ifstream statm("/proc/self/statm");
+  std::size_t pages_total = 0, pages_resident = 0;
+  statm >> pages_total >> pages_resident;
+  return pages_resident * static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+}
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -52,6 +72,127 @@ std::unique_ptr<SegmentationReader> open_segmentation(const ReconstructArgs& a, 
     return make_scannet_gt_reader(root, read_label_table(a.label_map), cats);
   }
   throw InputError("--segmentation", "must be none, panoptic or scannet-gt, not '" + a.segmentation + "'");
+}
+
+// The options that decide a run's outputs, under their command-line flags (--truncation as
+// given, 0 = 3 voxels), then the mapper's own option record. A resumed run must give the same;
+// --threads, --checkpoint-every, --max-voxels, --frame-log and --resume may change.
+nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions& o) {
+  const association::AssociationOptions& as = o.association;
+  return {{"--sequence", fs::weakly_canonical(a.sequence).string()},
+          {"--frame-step", a.frame_step},
+          {"--max-frames", a.max_frames},
+          {"--skip-bad-frames", a.skip_bad_frames},
+          {"--segmentation", a.segmentation},
+          {"--segmentation-dir", a.segmentation_dir},
+          {"--categories", a.categories},
+          {"--label-map", a.label_map},
+          {"--color", a.mesh_color},
+          {"--voxel-size", o.voxel_size},
+          {"--truncation", o.truncation},
+          {"--no-color", !o.with_color},
+          {"--scale", o.scale},  // also --pixel-stride
+          {"--depth-min", o.depth_min},
+          {"--depth-max", o.depth_max},
+          {"--max-weight", o.max_weight},
+          {"--carve", o.carve},
+          {"--label-band", o.label_band},
+          {"--association", association::to_string(as.method)},
+          {"--likelihood", association::to_string(as.likelihood)},
+          {"--threshold", {association::to_string(as.rule), as.value}},
+          {"--threshold-multiplier", as.multiplier},
+          {"--greedy-iou", as.greedy_iou},
+          {"--outliers", association::to_string(o.outliers.filter)},
+          {"--dbscan-min-cluster", o.outliers.dbscan_min_cluster},
+          {"--gaussian-confidence", o.outliers.gaussian_confidence},
+          {"--min-segment-pixels", o.min_segment_pixels},
+          {"--class-threshold", o.class_threshold},
+          {"--released-vote", o.released_vote},
+          {"mapper", o.to_json()}};
+}
+
+// "--flag (X in the checkpoint, Y now)" for every entry of `now` that `saved` lacks or holds
+// differently; the mapper record only counts when no flag differs.
+std::string option_differences(const nlohmann::json& saved, const nlohmann::ordered_json& now) {
+  std::string flags, mapper;
+  for (const auto& [key, value] : now.items()) {
+    const nlohmann::json mine = nlohmann::json::parse(value.dump());
+    const bool same = saved.contains(key) && saved.at(key) == mine;
+    if (same) continue;
+    if (key == "mapper") {
+      mapper = "the mapper options (" + (saved.contains(key) ? saved.at(key).dump() : "none") +
+               " in the checkpoint, " + mine.dump() + " now)";
+      continue;
+    }
+    if (!flags.empty()) flags += ", ";
+    flags += key + " (" + (saved.contains(key) ? saved.at(key).dump() : "absent") +
+             " in the checkpoint, " + mine.dump() + " now)";
+  }
+  return flags.empty() ? mapper : flags;
+}
+
+// Replaces OUT/checkpoint/ by the complete directory `fresh` in one atomic step (a kill leaves
+// the old checkpoint or the new one), then removes the old one.
+void swap_into_place(const fs::path& fresh, const fs::path& dir) {
+  std::error_code ec;
+  if (!fs::exists(dir, ec)) {
+    fs::rename(fresh, dir, ec);
+    if (ec)
+      throw InputError(dir.string(), "cannot move the checkpoint into place: " + ec.message());
+    return;
+  }
+  if (::renameat2(AT_FDCWD, fresh.c_str(), AT_FDCWD, dir.c_str(), RENAME_EXCHANGE) != 0)
+    throw InputError(dir.string(), std::string("cannot replace the checkpoint atomically: ") +
+                                       std::strerror(errno));
+  fs::remove_all(fresh, ec);  // now the old checkpoint
+}
+
+// Writes OUT/checkpoint/{map.vdb,checkpoint.json} atomically as a whole. Throws InputError
+// (write errors, disk full) leaving the previous checkpoint intact.
+void write_checkpoint(const fs::path& out, const Mapper& mapper,
+                      const nlohmann::ordered_json& state) {
+  const fs::path fresh = out / ".checkpoint.tmp";
+  std::error_code ec;
+  fs::remove_all(fresh, ec);  // left by a run killed while writing
+  fs::create_directory(fresh, ec);
+  if (ec)
+    throw InputError(fresh.string(), "cannot create the checkpoint directory: " + ec.message());
+  try {
+    mapper.save(fresh / "map.vdb");
+    write_text_atomically(fresh / "checkpoint.json", state.dump(1) + "\n");
+  } catch (...) {
+    fs::remove_all(fresh, ec);
+    throw;
+  }
+  swap_into_place(fresh, out / "checkpoint");
+}
+
+// checkpoint.json of `dir` (a --resume directory) after checking that it belongs to this run:
+// same options, same sequence length and frame selection.
+nlohmann::json read_checkpoint(const fs::path& dir, const nlohmann::ordered_json& options,
+                               std::size_t in_sequence, std::size_t selected) {
+  const fs::path file = dir / "checkpoint" / "checkpoint.json";
+  std::ifstream in(file);
+  if (!in)
+    throw InputError(file.string(),
+                     "no checkpoint to resume from (write one with --checkpoint-every N)");
+  nlohmann::json c;
+  try {
+    c = nlohmann::json::parse(in);
+    const std::string diff = option_differences(c.at("options"), options);
+    if (!diff.empty())
+      throw InputError(file.string(), "options differ from the interrupted run's: " + diff);
+    if (c.at("frames_in_sequence").get<std::size_t>() != in_sequence ||
+        c.at("frames_selected").get<std::size_t>() != selected)
+      throw InputError(file.string(), "the sequence changed since the checkpoint (" +
+                                          c.at("frames_in_sequence").dump() + " frames then, " +
+                                          std::to_string(in_sequence) + " now)");
+    if (c.at("next_position").get<std::size_t>() > selected)
+      throw InputError(file.string(), "next_position lies beyond the selected frames");
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(file.string(), std::string("malformed checkpoint: ") + e.what());
+  }
+  return c;
 }
 
 void run(const ReconstructArgs& a) {
@@ -81,8 +222,70 @@ void run(const ReconstructArgs& a) {
   double read_ms = 0;
   int integrated = 0, skipped_pose = 0, skipped_bad = 0, warnings = 0, printed_warnings = 0;
   nlohmann::json per_frame = nlohmann::json::array();
+  std::string frame_log =
+      "frame,read_ms,preprocess_ms,band_ms,integrate_ms,associate_ms,vote_ms,band_leaves,valid_"
+      "pixels,"
+      "observed_voxels,leaves,rss_bytes\n";
+  // Resume: the checkpoint's map and counters, then on from its position.
+  const nlohmann::ordered_json run_opts = run_options(a, options);
+  std::size_t first = 0;
+  double earlier_loop_s = 0, checkpoint_ms = 0;
+  int checkpoints = 0;
+  if (a.resuming) {
+    const fs::path from = a.resume.empty() ? out : fs::path(a.resume);
+    const nlohmann::json c = read_checkpoint(from, run_opts, seq.size(), indices.size());
+    mapper = Mapper::resume(from / "checkpoint" / "map.vdb", options);
+    try {
+      first = c.at("next_position").get<std::size_t>();
+      const nlohmann::json& n = c.at("counters");
+      integrated = n.at("integrated").get<int>();
+      skipped_pose = n.at("skipped_pose").get<int>();
+      skipped_bad = n.at("skipped_bad_input").get<int>();
+      warnings = n.at("segmentation_warnings").get<int>();
+      printed_warnings = n.at("printed_warnings").get<int>();
+      const nlohmann::json& t = c.at("timings_ms");
+      read_ms = t.at("read").get<double>();
+      sum.preprocess_ms = t.at("preprocess").get<double>();
+      sum.band_ms = t.at("band").get<double>();
+      sum.integrate_ms = t.at("integrate").get<double>();
+      sum.associate_ms = t.at("associate").get<double>();
+      sum.vote_ms = t.at("vote").get<double>();
+      earlier_loop_s = c.at("loop_seconds").get<double>();
+      per_frame = c.at("per_frame");
+      frame_log = c.at("frame_log").get<std::string>();
+    } catch (const nlohmann::json::exception& e) {
+      throw InputError((from / "checkpoint" / "checkpoint.json").string(),
+                       std::string("malformed checkpoint: ") + e.what());
+    }
+  }
   const auto t_loop = std::chrono::steady_clock::now();
-  for (std::size_t n = 0; n < indices.size(); ++n) {
+  // Everything the frames after position `next` depend on, besides the map itself.
+  auto checkpoint_state = [&](std::size_t next) {
+    return nlohmann::ordered_json{
+        {"format", 1},
+        {"next_position", next},
+        {"next_frame", next < indices.size() ? seq.frame_number(indices[next]) : -1},
+        {"frames_in_sequence", seq.size()},
+        {"frames_selected", indices.size()},
+        {"counters",
+         {{"integrated", integrated},
+          {"skipped_pose", skipped_pose},
+          {"skipped_bad_input", skipped_bad},
+          {"segmentation_warnings", warnings},
+          {"printed_warnings", printed_warnings}}},
+        {"timings_ms",
+         {{"read", read_ms},
+          {"preprocess", sum.preprocess_ms},
+          {"band", sum.band_ms},
+          {"integrate", sum.integrate_ms},
+          {"associate", sum.associate_ms},
+          {"vote", sum.vote_ms}}},
+        {"loop_seconds", earlier_loop_s + seconds_since(t_loop)},
+        {"options", run_opts},
+        {"per_frame", per_frame},
+        {"frame_log", frame_log}};
+  };
+  for (std::size_t n = first; n < indices.size(); ++n) {
     const int number = seq.frame_number(indices[n]);
     auto t0 = std::chrono::steady_clock::now();
     FrameData data;
@@ -106,7 +309,9 @@ void run(const ReconstructArgs& a) {
       ++warnings;
       if (printed_warnings++ < 20) std::cerr << "warning: " << w << "\n";
     }
-    read_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const double frame_read_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    read_ms += frame_read_ms;
     FrameInput in;
     in.frame_number = number;
     in.depth = data.depth;
@@ -121,57 +326,120 @@ void run(const ReconstructArgs& a) {
     sum.integrate_ms += s.integrate_ms;
     sum.associate_ms += s.associate_ms;
     sum.vote_ms += s.vote_ms;
+    if (!a.frame_log.empty()) {
+      char line[320];
+      std::snprintf(line, sizeof line, "%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%zu,%zu,%zu,%zu,%zu\n", number,
+                    frame_read_ms, s.preprocess_ms, s.band_ms, s.integrate_ms, s.associate_ms, s.vote_ms,
+                    s.band_leaves, s.valid_pixels, mapper.observed_voxel_count(), mapper.leaf_count(),
+                    resident_bytes());
+      frame_log += line;
+    }
     if (segmentation) {
       per_frame.push_back({{"frame", number}, {"detections", s.detections}, {"targets", s.targets},
                            {"matches", s.matches}, {"new_ids", s.new_instances},
                            {"stuff_segments", s.stuff_segments}, {"outlier_voxels", s.outlier_voxels},
                            {"warnings", seg.warnings.size()}});
     }
+    const std::size_t allocated = mapper.leaf_count() * 512;
+    if (a.max_voxels > 0 && allocated > a.max_voxels) {
+      throw InputError(seq.pose_path(number).string(),
+                       "the map grew to " + std::to_string(allocated) +
+                           " allocated voxels, over --max-voxels " + std::to_string(a.max_voxels) +
+                           " (runaway pose?); run stopped, no map written");
+    }
+    if (a.checkpoint_every > 0 && integrated % a.checkpoint_every == 0) {
+      const auto tc = std::chrono::steady_clock::now();
+      write_checkpoint(out, mapper, checkpoint_state(n + 1));
+      checkpoint_ms += seconds_since(tc) * 1000;
+      ++checkpoints;
+    }
     if (progress) {
-      const double el = seconds_since(t_loop), fps = (n + 1) / el;
-      std::fprintf(stderr, "\rframe %zu/%zu  %.1f frames/s  ETA %.0f s   ", n + 1, indices.size(), fps,
-                   (indices.size() - n - 1) / fps);
+      const double el = seconds_since(t_loop), fps = (n + 1 - first) / el;
+      std::fprintf(stderr, "\rframe %zu/%zu  %.1f frames/s  ETA %.0f s   ", n + 1, indices.size(),
+                   fps, (indices.size() - n - 1) / fps);
     }
   }
   if (progress) std::fprintf(stderr, "\n");
   if (integrated == 0) throw InputError(a.sequence, "no frame could be integrated");
-  const double loop_s = seconds_since(t_loop);
+  const double loop_s = earlier_loop_s + seconds_since(t_loop);
+  if (!a.frame_log.empty()) write_text_atomically(a.frame_log, frame_log);
 
   auto t0 = std::chrono::steady_clock::now();
   const Mesh mesh = mapper.mesh(mesh_color);
   const double mesh_ms = seconds_since(t0) * 1000;
-  write_ply(out / "mesh.ply", mesh);
-  mapper.save(out / "map.vdb");
-  if (segmentation) write_text_atomically(out / "instances.json", mapper.instances_json().dump(1) + "\n");
+  // Every output is staged, then moved in: a failed write (disk full) keeps all previous outputs.
+  const fs::path staging = out / ".outputs.tmp";
+  fs::remove_all(staging, ec);
+  fs::create_directory(staging, ec);
+  if (ec)
+    throw InputError(staging.string(), "cannot create the staging directory: " + ec.message());
+  std::vector<std::string> outputs{"mesh.ply", "map.vdb", "report.json"};
+  if (segmentation) outputs.push_back("instances.json");
+  try {
+    write_ply(staging / "mesh.ply", mesh);
+    mapper.save(staging / "map.vdb");
+    if (segmentation)
+      write_text_atomically(staging / "instances.json", mapper.instances_json().dump(1) + "\n");
 
-  const double k = 1.0 / integrated;
-  nlohmann::json report = {
-      {"sequence", a.sequence},
-      {"layout", seq.layout() == SequenceLayout::kScanNet ? "scannet" : "7scenes"},
-      {"options", options.to_json()},
-      {"segmentation", a.segmentation},
-      {"frame_step", a.frame_step},
-      {"threads", a.threads},
-      {"frames", {{"in_sequence", seq.size()}, {"selected", indices.size()}, {"integrated", integrated},
-                  {"skipped_pose", skipped_pose}, {"skipped_bad_input", skipped_bad}}},
-      {"segmentation_warnings", warnings},
-      {"map", {{"observed_voxels", mapper.observed_voxel_count()}, {"leaves", mapper.leaf_count()},
-               {"memory_bytes", mapper.memory_bytes()}, {"core_memory_bytes", mapper.core_memory_bytes()},
-               {"core_bytes_per_allocated_voxel",
-                static_cast<double>(mapper.core_memory_bytes()) / std::max<std::size_t>(1, mapper.leaf_count() * 512)},
-               {"instances", mapper.instances().size()}}},
-      {"mesh", {{"vertices", mesh.vertices.size()}, {"faces", mesh.faces.size()}}},
-      {"timings_ms_per_frame", {{"read", read_ms * k}, {"preprocess", sum.preprocess_ms * k},
-                                {"band", sum.band_ms * k}, {"integrate", sum.integrate_ms * k},
-                                {"associate", sum.associate_ms * k}, {"vote", sum.vote_ms * k}}},
-      {"mesh_ms", mesh_ms},
-      {"frames_per_second", integrated / loop_s},
-      {"total_seconds", seconds_since(t_start)},
-      {"per_frame", per_frame}};
-  write_text_atomically(out / "report.json", report.dump(1) + "\n");
-  std::printf("%d frames integrated (%d skipped) in %.1f s, %.1f frames/s; %zu voxels, %zu instances -> %s\n",
-              integrated, skipped_pose + skipped_bad, loop_s, integrated / loop_s,
-              mapper.observed_voxel_count(), mapper.instances().size(), out.string().c_str());
+    const double k = 1.0 / integrated;
+    nlohmann::json report = {
+        {"sequence", a.sequence},
+        {"layout", seq.layout() == SequenceLayout::kScanNet ? "scannet" : "7scenes"},
+        {"options", options.to_json()},
+        {"segmentation", a.segmentation},
+        {"frame_step", a.frame_step},
+        {"threads", a.threads},
+        {"frames",
+         {{"in_sequence", seq.size()},
+          {"selected", indices.size()},
+          {"integrated", integrated},
+          {"skipped_pose", skipped_pose},
+          {"skipped_bad_input", skipped_bad}}},
+        {"segmentation_warnings", warnings},
+        {"map",
+         {{"observed_voxels", mapper.observed_voxel_count()},
+          {"leaves", mapper.leaf_count()},
+          {"memory_bytes", mapper.memory_bytes()},
+          {"core_memory_bytes", mapper.core_memory_bytes()},
+          {"core_bytes_per_allocated_voxel",
+           static_cast<double>(mapper.core_memory_bytes()) /
+               std::max<std::size_t>(1, mapper.leaf_count() * 512)},
+          {"instances", mapper.instances().size()}}},
+        {"mesh", {{"vertices", mesh.vertices.size()}, {"faces", mesh.faces.size()}}},
+        {"timings_ms_per_frame",
+         {{"read", read_ms * k},
+          {"preprocess", sum.preprocess_ms * k},
+          {"band", sum.band_ms * k},
+          {"integrate", sum.integrate_ms * k},
+          {"associate", sum.associate_ms * k},
+          {"vote", sum.vote_ms * k}}},
+        {"mesh_ms", mesh_ms},
+        {"frames_per_second", integrated / loop_s},
+        {"total_seconds", seconds_since(t_start)},
+        {"per_frame", per_frame}};
+    if (a.resuming) report["resumed_at_position"] = first;
+    if (checkpoints > 0)
+      report["checkpoints"] = {{"written", checkpoints},
+                               {"ms_per_checkpoint", checkpoint_ms / checkpoints}};
+    write_text_atomically(staging / "report.json", report.dump(1) + "\n");
+  } catch (...) {
+    fs::remove_all(staging, ec);
+    throw;
+  }
+  for (const std::string& name : outputs) {
+    fs::rename(staging / name, out / name, ec);
+    if (ec)
+      throw InputError((out / name).string(),
+                       "cannot move the finished file into place: " + ec.message());
+  }
+  fs::remove(staging, ec);
+  fs::remove_all(out / "checkpoint", ec);  // the finished outputs supersede it
+  fs::remove_all(out / ".checkpoint.tmp", ec);
+  std::printf(
+      "%d frames integrated (%d skipped) in %.1f s, %.1f frames/s; %zu voxels, %zu instances -> "
+      "%s\n",
+      integrated, skipped_pose + skipped_bad, loop_s, integrated / loop_s,
+      mapper.observed_voxel_count(), mapper.instances().size(), out.string().c_str());
 }
 
 }  // namespace
@@ -180,7 +448,7 @@ void add_reconstruct_command(CLI::App& app) {
   auto args = std::make_shared<ReconstructArgs>();
   CLI::App* cmd = app.add_subcommand("reconstruct", "Integrate a posed RGB-D sequence into a panoptic map");
   cmd->add_option("--sequence", args->sequence, "Sequence directory (ScanNet export or 7-Scenes layout)")->required();
-  cmd->add_option("--out", args->out, "Output directory for map.vdb, mesh.ply, report.json")->required();
+  cmd->add_option("--out", args->out, "Output directory for map.vdb, mesh.ply, report.json (default: --resume DIR)");
   args->mapper.add_to(*cmd);
   cmd->add_option("--frame-step", args->frame_step, "Process every k-th frame");
   cmd->add_option("--max-frames", args->max_frames, "Stop after this many frames (0 = all)");
@@ -191,7 +459,27 @@ void add_reconstruct_command(CLI::App& app) {
   cmd->add_option("--categories", args->categories, "Categories JSON (default SEQUENCE/panoptic_categories.json; scannet-gt: the 20 ScanNet classes)");
   cmd->add_option("--label-map", args->label_map, "ScanNet label table TSV (v1 or v2) for scannet-gt");
   cmd->add_option("--color", args->mesh_color, "Mesh vertex colours: rgb | semantic | instance");
-  cmd->callback([args] { run(*args); });
+  cmd->add_option(
+      "--frame-log", args->frame_log,
+      "CSV of per-frame stage ms, band leaves, valid pixels, map voxels, leaves, RSS bytes");
+  cmd->add_option(
+      "--checkpoint-every", args->checkpoint_every,
+      "Every N integrated frames, atomically replace OUT/checkpoint/ (map + run state)");
+  CLI::Option* resume = cmd->add_option("--resume", args->resume,
+                                        "Continue the run checkpointed in DIR/checkpoint/ (default "
+                                        "DIR: --out); same options required")
+                            ->expected(0, 1);
+  cmd->add_option(
+      "--max-voxels", args->max_voxels,
+      "Stop with an error when the map allocates more voxels (leaves x 512; 0 = no limit)");
+  cmd->callback([args, resume] {
+    args->resuming = resume->count() > 0;
+    if (args->out.empty()) args->out = args->resume;
+    if (args->out.empty()) throw InputError("--out", "required (or --resume DIR)");
+    if (args->checkpoint_every < 0)
+      throw InputError("--checkpoint-every", "must be 0 (off) or positive");
+    run(*args);
+  });
 }
 
 }  // namespace pvdb::apps

@@ -269,6 +269,25 @@ Mapper Mapper::load(const std::filesystem::path& path) {
   return Mapper(std::make_unique<Impl>(o, std::move(file.grids), std::move(instances)));
 }
 
+Mapper Mapper::resume(const std::filesystem::path& path, const MapperOptions& options) {
+  MapFile file = load_map(path);
+  const MapSettings& s = file.grids.settings;
+  if (s.voxel_size != options.voxel_size || s.truncation != options.effective_truncation() ||
+      s.with_color != options.with_color)
+    throw InputError(path.string(),
+                     "map was built with another voxel size, truncation or colour setting");
+  nlohmann::json table;
+  try {
+    table = nlohmann::json::parse(file.instances_json);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path.string(), std::string("malformed instance table: ") + e.what());
+  }
+  Mapper mapper(options);
+  mapper.impl_->grids = std::move(file.grids);
+  mapper.impl_->instances = InstanceTable::from_json(table, path.string());
+  return mapper;
+}
+
 Mapper::VoxelSample Mapper::sample(const Eigen::Vector3d& world) const {
   const double vs = impl_->options.voxel_size;
   const openvdb::Coord ijk(static_cast<int>(std::floor(world.x() / vs + 0.5)),

@@ -74,6 +74,11 @@ class Mapper {
   void save(const std::filesystem::path& path) const;
   // Reads a map written by save(); throws InputError naming the file.
   static Mapper load(const std::filesystem::path& path);
+  // Reads a map written by save() to continue a run with `options`: grids and instance table
+  // exactly as saved, so further frames give the map an uninterrupted run would. Throws
+  // InputError naming the file when it is unreadable or its voxel size, truncation or colour
+  // differ from `options`.
+  static Mapper resume(const std::filesystem::path& path, const MapperOptions& options);
 
   const MapperOptions& options() const;
   const InstanceTable& instances() const;

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include <openvdb/io/Stream.h>
+
 #include "io/atomic_file.h"
 #include "io/error.h"
 
@@ -26,11 +28,11 @@ void save_map(const fs::path& path, const MapFile& map) {
   meta.insertMeta("instance_encoding", openvdb::StringMetadata("float32 holding integer ids"));
   meta.insertMeta("options", openvdb::StringMetadata(map.options_json));
   meta.insertMeta("instances", openvdb::StringMetadata(map.instances_json));
-  write_atomically_via_path(path, [&](const fs::path& tmp) {
+  // Through our checked stream: OpenVDB's io::File ignores stream failures (a full disk would
+  // leave a cut-short file without an error); write_atomically reports them.
+  write_atomically(path, [&](std::ostream& out) {
     try {
-      openvdb::io::File file(tmp.string());
-      file.write(grids, meta);
-      file.close();
+      openvdb::io::Stream(out).write(grids, meta);
     } catch (const openvdb::Exception& e) {
       throw InputError(path.string(), std::string("cannot write map: ") + e.what());
     }

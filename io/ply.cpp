@@ -129,6 +129,10 @@ PlyHeader parse_header(const std::string& file, const std::string& where) {
         throw InputError(where, at + "expected 'element NAME COUNT'");
       }
       element.count = static_cast<std::size_t>(count);
+      for (const PlyElement& e : header.elements) {
+        if (e.name == element.name)
+          throw InputError(where, at + "element '" + e.name + "' repeated");
+      }
       header.elements.push_back(std::move(element));
     } else if (keyword == "property") {
       if (header.elements.empty()) throw InputError(where, at + "property before any element");
@@ -151,6 +155,10 @@ PlyHeader parse_header(const std::string& file, const std::string& where) {
           throw InputError(
               where, at + "expected 'property TYPE NAME' with a known type, got '" + line + "'");
         }
+      }
+      for (const PlyProperty& q : header.elements.back().properties) {
+        if (q.name == property.name)
+          throw InputError(where, at + "property '" + q.name + "' repeated");
       }
       header.elements.back().properties.push_back(std::move(property));
     } else {
@@ -200,6 +208,13 @@ class BinaryValues {
     return true;
   }
   const char* problem() const { return "truncated binary data"; }
+  std::size_t remaining() const { return static_cast<std::size_t>(end_ - p_); }
+  // Fewest bytes a row of these properties takes.
+  static std::size_t min_row_bytes(const std::vector<PlyProperty>& properties) {
+    std::size_t n = 0;
+    for (const PlyProperty& p : properties) n += size_of(p.is_list ? p.count_type : p.type);
+    return n;
+  }
 
  private:
   template <typename T>
@@ -234,6 +249,11 @@ class AsciiValues {
     return true;
   }
   const char* problem() const { return problem_; }
+  std::size_t remaining() const { return static_cast<std::size_t>(end_ - p_); }
+  // Fewest bytes a row of these properties takes: one character per value.
+  static std::size_t min_row_bytes(const std::vector<PlyProperty>& properties) {
+    return properties.size();
+  }
 
  private:
   const char* p_;
@@ -251,13 +271,18 @@ void read_body(Values& values, const PlyHeader& header, const std::string& where
   for (const PlyElement& element : header.elements) {
     const bool is_vertex = element.name == "vertex";
     const bool is_face = element.name == "face";
+    // Rows without properties hold nothing to read. Columns grow as rows are read, so a count
+    // larger than the data can hold ends in a truncation error, not in a huge allocation.
+    const std::size_t row_bytes = Values::min_row_bytes(element.properties);
+    if (row_bytes == 0) continue;
+    const std::size_t rows_that_fit = std::min(element.count, values.remaining() / row_bytes);
     std::vector<std::vector<double>*> columns(element.properties.size(), nullptr);
     if (is_vertex) {
       for (std::size_t k = 0; k < element.properties.size(); ++k) {
         const PlyProperty& p = element.properties[k];
         if (p.is_list || !keep(p.name)) continue;
         columns[k] = &data.vertex_properties[p.name];
-        columns[k]->resize(element.count);
+        columns[k]->reserve(rows_that_fit);
       }
     }
     std::vector<double> polygon;
@@ -273,7 +298,7 @@ void read_body(Values& values, const PlyHeader& header, const std::string& where
         double value = 0;
         if (!p.is_list) {
           if (!values.next(p.type, value)) fail();
-          if (columns[k]) (*columns[k])[row] = value;
+          if (columns[k]) columns[k]->push_back(value);
           continue;
         }
         if (!values.next(p.count_type, value)) fail();
@@ -288,18 +313,20 @@ void read_body(Values& values, const PlyHeader& header, const std::string& where
           if (!values.next(p.type, value)) fail();
           if (keep_polygon) polygon.push_back(value);
         }
+        for (double index : polygon) {
+          if (!(index >= 0 && index < static_cast<double>(data.vertex_count)) ||
+              index != std::floor(index)) {
+            std::ostringstream shown;
+            shown << index;
+            throw InputError(where, "face " + std::to_string(row) + " has vertex index " +
+                                        shown.str() + " outside 0.." +
+                                        std::to_string(data.vertex_count));
+          }
+        }
         for (std::size_t i = 2; i < polygon.size(); ++i) {
           data.triangles.push_back({static_cast<std::int32_t>(polygon[0]),
                                     static_cast<std::int32_t>(polygon[i - 1]),
                                     static_cast<std::int32_t>(polygon[i])});
-          for (std::size_t c : {std::size_t{0}, i - 1, i}) {
-            if (polygon[c] < 0 || polygon[c] >= static_cast<double>(data.vertex_count) ||
-                polygon[c] != std::floor(polygon[c])) {
-              throw InputError(where, "face " + std::to_string(row) + " has vertex index " +
-                                          std::to_string(static_cast<long long>(polygon[c])) +
-                                          " outside 0.." + std::to_string(data.vertex_count));
-            }
-          }
         }
       }
     }
@@ -359,23 +386,31 @@ Mesh read_ply(const std::filesystem::path& path) {
   }
   const auto *r = data.find("red"), *g = data.find("green"), *b = data.find("blue");
   if (r && g && b) {
-    const auto channel = [](double v) {
-      return static_cast<std::uint8_t>(std::clamp(v, 0.0, 255.0));
+    const auto channel = [](double v) {  // clamped to 0..255; NaN reads as 0
+      return static_cast<std::uint8_t>(v > 0 ? std::min(v, 255.0) : 0.0);
     };
     mesh.colors.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
       mesh.colors[i] = {channel((*r)[i]), channel((*g)[i]), channel((*b)[i])};
     }
   }
-  const auto to_int = [](const std::vector<double>& column) {
+  const auto to_int = [&](const std::string& name, const std::vector<double>& column) {
     std::vector<std::int32_t> out(column.size());
     for (std::size_t i = 0; i < column.size(); ++i) {
-      out[i] = static_cast<std::int32_t>(static_cast<std::int64_t>(column[i]));
+      // Truncated toward zero, as the integer PLY types it normally comes from are exact.
+      if (!(column[i] > std::numeric_limits<std::int32_t>::min() - 1.0 &&
+            column[i] < std::numeric_limits<std::int32_t>::max() + 1.0)) {
+        std::ostringstream shown;
+        shown << column[i];
+        throw InputError(path.string(), "vertex " + std::to_string(i) + " has " + name + " " +
+                                            shown.str() + ", not a 32-bit integer");
+      }
+      out[i] = static_cast<std::int32_t>(column[i]);
     }
     return out;
   };
-  if (const auto* instance = data.find("instance")) mesh.instances = to_int(*instance);
-  if (const auto* label = data.find("label")) mesh.labels = to_int(*label);
+  if (const auto* instance = data.find("instance")) mesh.instances = to_int("instance", *instance);
+  if (const auto* label = data.find("label")) mesh.labels = to_int("label", *label);
   mesh.faces = data.triangles;
   return mesh;
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <unordered_map>
 #include <vector>
@@ -70,6 +71,11 @@ ScanNetScene read_scannet_gt(const std::filesystem::path& dir, const std::string
     throw InputError(aggregation_path.string(), "expected a \"segGroups\" array");
   }
   const CategorySet categories = CategorySet::scannet20();
+  // Things get objectId + 1, stuff classes the ids after the largest: all must fit int32.
+  const int stuff_classes =
+      static_cast<int>(std::count_if(categories.all().begin(), categories.all().end(),
+                                     [](const Category& c) { return !c.is_thing; }));
+  const int max_object_id = std::numeric_limits<std::int32_t>::max() - 1 - stuff_classes;
   std::vector<int> object_of_vertex(n, -1);
   std::vector<std::int32_t> class_of_vertex(n, 0);
   int max_object = -1;
@@ -84,11 +90,17 @@ ScanNetScene read_scannet_gt(const std::filesystem::path& dir, const std::string
                        at + "needs an integer \"objectId\", a string \"label\" and an integer "
                             "array \"segments\"");
     }
-    const int object = group["objectId"].get<int>();
-    if (object < 0) {
+    const auto& object_id = group["objectId"];  // non-negative JSON integers are stored unsigned
+    if (!object_id.is_number_unsigned() && object_id.get<long long>() < 0) {
       throw InputError(aggregation_path.string(),
-                       at + "negative objectId " + std::to_string(object));
+                       at + "negative objectId " + std::to_string(object_id.get<long long>()));
     }
+    if (object_id.get<unsigned long long>() > static_cast<unsigned long long>(max_object_id)) {
+      throw InputError(aggregation_path.string(), at + "objectId " + object_id.dump() +
+                                                      " exceeds " + std::to_string(max_object_id) +
+                                                      " (instance ids are 32-bit)");
+    }
+    const int object = object_id.get<int>();
     max_object = std::max(max_object, object);
     const int nyu40 = table.nyu40_of_name(group["label"].get<std::string>());
     const std::int32_t cls = categories.find(nyu40) ? nyu40 : 0;
