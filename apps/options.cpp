@@ -23,6 +23,9 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
       ->capture_default_str();
   cmd.add_option("--threshold-multiplier", base.association.multiplier, "Scales the association threshold")
       ->capture_default_str();
+  cmd.add_option("--min-likelihood", base.association.min_likelihood,
+                 "Hungarian: raw IoU (likelihood) a match must reach; 0 = the paper's rule")
+      ->capture_default_str();
   cmd.add_option("--greedy-iou", base.association.greedy_iou, "IoU a greedy match must exceed")
       ->capture_default_str();
   cmd.add_option("--outliers", outliers, "Drop outlier voxels of detections: none | dbscan | gaussian")

@@ -51,7 +51,7 @@ AssociationResult associate(const Contingency& table, const AssociationOptions& 
       if (pick[d] < 0) continue;
       result.likelihood[d] = raw(d, pick[d]);
       result.score[d] = normalised(d, pick[d]);
-      if (result.likelihood[d] > 0 &&
+      if (result.likelihood[d] > 0 && result.likelihood[d] >= options.min_likelihood &&
           result.score[d] >= result.threshold[d] * (1.0 - kRoundingSlack))
         result.instance_for_detection[d] = table.targets[pick[d]];
     }

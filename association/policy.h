@@ -38,6 +38,9 @@ struct AssociationOptions {
   double value = 0.0;  // the threshold of kFixed
   double multiplier = 1.0;
   double greedy_iou = 0.25;
+  // Hungarian only: a pair whose raw likelihood is below this is never a match (0 = the paper:
+  // any overlap may match). Guards the 1/n rule against a lone candidate with a sliver of overlap.
+  double min_likelihood = 0.0;
   // m^2 added to each covariance diagonal for kBhattacharyya; set it to voxel_variance(voxel size).
   double covariance_regulariser = voxel_variance(0.05);
 };

@@ -155,18 +155,15 @@ std::vector<Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& gr
             if (!(d > 0)) continue;
             const double near = std::max(d - trunc, 1e-3), far = d + trunc;
             const Eigen::Vector3d a = point_q(u, v, near), bq = point_q(u, v, far);
+            // Voxel centres up to half a pixel off the ray project onto it: pad the segment's box
+            // by that much (at most a few cells, the band being 2 truncations long).
             const double footprint = far / std::min(k.fx, k.fy);  // pixel width at the far end
-            if (footprint <= vs) {
-              walk_leaf_cells(a, bq, [&](const Coord& c) { out.add(c); });
-            } else {
-              // Coarse input: voxels up to half a pixel off the ray project onto it; cover them.
-              const double r = 0.5 * footprint / vs + 0.5;
-              const Eigen::Vector3d lo = a.cwiseMin(bq).array() - r, hi = a.cwiseMax(bq).array() + r;
-              const Coord cl = leaf_of(lo), ch = leaf_of(hi);
-              for (int x = cl.x(); x <= ch.x(); ++x)
-                for (int y = cl.y(); y <= ch.y(); ++y)
-                  for (int z = cl.z(); z <= ch.z(); ++z) out.add(Coord(x, y, z));
-            }
+            const double r = 0.5 * footprint / vs + 0.5;
+            const Eigen::Vector3d lo = a.cwiseMin(bq).array() - r, hi = a.cwiseMax(bq).array() + r;
+            const Coord cl = leaf_of(lo), ch = leaf_of(hi);
+            for (int x = cl.x(); x <= ch.x(); ++x)
+              for (int y = cl.y(); y <= ch.y(); ++y)
+                for (int z = cl.z(); z <= ch.z(); ++z) out.add(Coord(x, y, z));
           }
         }
       }
@@ -256,8 +253,8 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
           for (int z = 0; z < kLeafDim; ++z, p += step_z) {
             if (p.z() <= 1e-6) continue;
             const double fu = k.fx * p.x() / p.z() + k.cx, fv = k.fy * p.y() / p.z() + k.cy;
-            const int u = static_cast<int>(std::floor(fu + 0.5)), v = static_cast<int>(std::floor(fv + 0.5));
-            if (u < 0 || v < 0 || u >= width || v >= height) continue;
+            if (!(fu >= -0.5 && fu < width - 0.5 && fv >= -0.5 && fv < height - 0.5)) continue;
+            const int u = static_cast<int>(fu + 0.5), v = static_cast<int>(fv + 0.5);
             const float depth = frame.depth.at<float>(v, u);
             if (!(depth > 0)) continue;
             const float sdf = depth - static_cast<float>(p.z());

@@ -58,6 +58,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"threshold_value", association.value},
           {"threshold_multiplier", association.multiplier},
           {"greedy_iou", association.greedy_iou},
+          {"min_likelihood", association.min_likelihood},
           {"outliers", association::to_string(outliers.filter)},
           {"label_band", label_band},
           {"min_segment_pixels", min_segment_pixels},
@@ -113,8 +114,9 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   if (in.depth.type() != CV_32F || in.depth.cols != in.intrinsics.width ||
       in.depth.rows != in.intrinsics.height)
     throw std::invalid_argument("depth image does not match the intrinsics' size");
-  if (!in.color.empty() && in.color.size() != in.depth.size())
-    throw std::invalid_argument("colour image is not on the depth grid");
+  if (!in.intrinsics.valid()) throw std::invalid_argument("intrinsics need positive focal lengths and size");
+  if (!in.color.empty() && (in.color.size() != in.depth.size() || in.color.type() != CV_8UC3))
+    throw std::invalid_argument("colour image is not 8-bit RGB on the depth grid");
 
   // Preprocess: resolution, depth range, labels onto the integration grid.
   auto t0 = std::chrono::steady_clock::now();

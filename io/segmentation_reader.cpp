@@ -15,11 +15,22 @@ namespace fs = std::filesystem;
 
 cv::Mat labels_on_depth_grid(const cv::Mat& labels, const Intrinsics& depth_k,
                              const Intrinsics& label_k_in, int fill) {
-  if (labels.cols == depth_k.width && labels.rows == depth_k.height) return labels;
   Intrinsics label_k = label_k_in;
   if (label_k.width > 0 && (label_k.width != labels.cols || label_k.height != labels.rows)) {
-    label_k = label_k.scaled(static_cast<double>(labels.cols) / label_k.width);
+    // The label image is a resize of the colour image: scale each axis by its own factor.
+    const double sx = static_cast<double>(labels.cols) / label_k.width;
+    const double sy = static_cast<double>(labels.rows) / label_k.height;
+    label_k.fx *= sx;
+    label_k.cx = (label_k.cx + 0.5) * sx - 0.5;
+    label_k.fy *= sy;
+    label_k.cy = (label_k.cy + 0.5) * sy - 0.5;
+    label_k.width = labels.cols;
+    label_k.height = labels.rows;
   }
+  const bool same_grid = labels.cols == depth_k.width && labels.rows == depth_k.height;
+  const bool same_camera = label_k.fx == depth_k.fx && label_k.fy == depth_k.fy &&
+                           label_k.cx == depth_k.cx && label_k.cy == depth_k.cy;
+  if (same_grid && (same_camera || label_k_in.fx <= 0)) return labels;
   cv::Mat out(depth_k.height, depth_k.width, CV_32S, cv::Scalar(fill));
   for (int v = 0; v < depth_k.height; ++v) {
     const int lv = static_cast<int>(std::lround((v - depth_k.cy) / depth_k.fy * label_k.fy + label_k.cy));

@@ -33,7 +33,9 @@ std::unique_ptr<SegmentationReader> make_scannet_gt_reader(const std::filesystem
                                                            LabelTable table,
                                                            CategorySet categories);
 
-// Maps a CV_32S label image onto the depth grid (identity when the sizes agree).
+// Maps a CV_32S label image onto the depth grid through `label_k` (the colour camera; scaled per
+// axis to the label image's size when its width/height are known); identity when the label image
+// has the depth grid's size and the same intrinsics (or `label_k` is unset).
 cv::Mat labels_on_depth_grid(const cv::Mat& labels, const Intrinsics& depth_k,
                              const Intrinsics& label_k, int fill);
 

@@ -64,6 +64,14 @@ Sequence Sequence::open(const fs::path& dir) {
                      "or 7-Scenes frame-NNNNNN.depth.png files)");
   }
   if (s.numbers_.empty()) throw InputError(dir.string(), "sequence holds no depth frames");
+  // The colour intrinsics refer to the colour images' size: learn it from the first one, so label
+  // images can be mapped through them even when colour is not integrated.
+  const fs::path first_color = s.color_path(s.numbers_.front());
+  if (fs::exists(first_color)) {
+    const cv::Mat c = read_color_rgb(first_color.string());
+    s.color_k_.width = c.cols;
+    s.color_k_.height = c.rows;
+  }
   return s;
 }
 

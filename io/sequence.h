@@ -36,7 +36,7 @@ class Sequence {
   int frame_number(std::size_t i) const { return numbers_.at(i); }
   // Depth intrinsics with the depth image size (known once the first frame has been read).
   const Intrinsics& depth_intrinsics() const { return depth_k_; }
-  // Colour intrinsics; width/height are 0 until a colour image has been read.
+  // Colour intrinsics with the first colour image's size (0 x 0 when the sequence has no colour).
   const Intrinsics& color_intrinsics() const { return color_k_; }
 
   std::filesystem::path depth_path(int number) const;
