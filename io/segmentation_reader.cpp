@@ -75,12 +75,17 @@ class PanopticReader : public SegmentationReader {
     SegmentationFrame frame;
     std::map<int, int> index_of_id;  // panoptic id -> segment index
     std::set<int> listed;            // every integer id of the JSON, usable or not
+    // An RGB-encoded id lies in [0, 2^24); category ids are ints. Anything else cannot match.
+    auto in_range = [](const nlohmann::json& v, long long hi) {
+      return v.is_number_integer() && v.get<long long>() >= 0 && v.get<long long>() <= hi;
+    };
     for (const auto& info : *infos) {
-      if (info.is_object() && info.contains("id") && info["id"].is_number_integer())
+      if (info.is_object() && info.contains("id") && in_range(info["id"], 0xFFFFFF))
         listed.insert(info["id"].get<int>());
-      if (!info.is_object() || !info.contains("id") || !info["id"].is_number_integer() ||
-          !info.contains("category_id") || !info["category_id"].is_number_integer()) {
-        frame.warnings.push_back(json_path.string() + ": segment without integer id/category_id ignored");
+      if (!info.is_object() || !info.contains("id") || !in_range(info["id"], 0xFFFFFF) ||
+          !info.contains("category_id") || !in_range(info["category_id"], 0x7FFFFFFF)) {
+        frame.warnings.push_back(json_path.string() +
+                                 ": segment without an integer id (0..2^24-1) and category_id ignored");
         continue;
       }
       const int id = info["id"].get<int>();

@@ -100,7 +100,8 @@ TEST_CASE("split instance: one TP at IoU 0.6 and one FP", "[evaluation][pq]") {
     CHECK(at(c, kChair).fp == 1);
     CHECK(at(c, kChair).fn == 0);
     CHECK(at(c, kChair).iou_sum == Approx(0.6));
-    const ClassResult& r = class_result(summary_of(c, p), kChair);
+    const PanopticSummary summary = summary_of(c, p);
+    const ClassResult& r = class_result(summary, kChair);
     CHECK(*r.quality.pq == Approx(40));  // 0.6 / (1 + 1/2)
     CHECK(*r.quality.sq == Approx(60));
     CHECK(*r.quality.rq == Approx(200.0 / 3));

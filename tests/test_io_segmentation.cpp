@@ -130,7 +130,7 @@ TEST_CASE("COCO panoptic: a segment entry without integer ids is ignored with a 
   CHECK(f.segment_index.at<int>(3, 3) == -1);
   const std::string json = (dir / "0.json").string(), png = (dir / "0.png").string();
   REQUIRE(f.warnings.size() == 2);
-  CHECK(f.warnings[0] == json + ": segment without integer id/category_id ignored");
+  CHECK(f.warnings[0] == json + ": segment without an integer id (0..2^24-1) and category_id ignored");
   CHECK(f.warnings[1] == png + ": segment id 9 is not in the JSON (void)");
 }
 
