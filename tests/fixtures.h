@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -247,5 +248,17 @@ inline CommandResult run_command(const std::string& command, const fs::path& scr
   r.err = read_text(err);
   return r;
 }
+
+// A path quoted for the shell.
+inline std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+
+inline nlohmann::json read_json(const fs::path& path) { return nlohmann::json::parse(read_text(path)); }
+
+#ifdef PVDB_CLI
+// Runs `panopticvdb ARGS`, output captured under `scratch`.
+inline CommandResult cli(const std::string& args, const fs::path& scratch) {
+  return run_command(std::string("'") + PVDB_CLI + "' " + args, scratch);
+}
+#endif
 
 }  // namespace pvdb::testing

@@ -13,8 +13,6 @@ using nlohmann::json;
 
 namespace {
 
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
-
 CommandResult batch(const fs::path& list, const fs::path& out, const fs::path& scratch) {
   return run_command(q(fs::path(PVDB_SOURCE_DIR) / "scripts" / "batch") + " --cli " + q(PVDB_CLI) +
                          " --jobs 2 " + q(list) + " " + q(out),
@@ -37,8 +35,6 @@ const fs::path& rooms() {
   }();
   return root;
 }
-
-json read_json(const fs::path& p) { return json::parse(read_text(p)); }
 
 const json& pooled_class(const json& pooled, const std::string& name) {
   for (const json& c : pooled["classes"])

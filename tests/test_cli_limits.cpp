@@ -18,14 +18,6 @@ using nlohmann::json;
 
 namespace {
 
-CommandResult cli(const std::string& args, const fs::path& scratch) {
-  return run_command(std::string("'") + PVDB_CLI + "' " + args, scratch);
-}
-
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
-
-json read_json(const fs::path& path) { return json::parse(read_text(path)); }
-
 // A tmpfs of `bytes` mounted on `dir` while this object lives (mounted() false when the
 // process may not mount).
 class TinyDisk {

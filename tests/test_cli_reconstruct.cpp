@@ -16,14 +16,6 @@ using nlohmann::json;
 
 namespace {
 
-CommandResult cli(const std::string& args, const fs::path& scratch) {
-  return run_command(std::string("'") + PVDB_CLI + "' " + args, scratch);
-}
-
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
-
-json read_json(const fs::path& path) { return json::parse(read_text(path)); }
-
 // The 10-frame room with COCO panoptic files, generated once per test run.
 const fs::path& room() {
   static const fs::path dir = [] {

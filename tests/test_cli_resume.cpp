@@ -23,14 +23,6 @@ using nlohmann::json;
 
 namespace {
 
-CommandResult cli(const std::string& args, const fs::path& scratch) {
-  return run_command(std::string("'") + PVDB_CLI + "' " + args, scratch);
-}
-
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
-
-json read_json(const fs::path& path) { return json::parse(read_text(path)); }
-
 // Starts the CLI with `args` in the background, stdout and stderr to `log`.
 pid_t spawn_cli(const std::vector<std::string>& args, const fs::path& log) {
   const pid_t pid = ::fork();

@@ -23,15 +23,11 @@ bool have(const fs::path& path) {
   return false;
 }
 
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
-
 CommandResult reconstruct(const fs::path& sequence, const fs::path& out, const std::string& extra) {
   return run_command(std::string("'") + PVDB_CLI + "' reconstruct --sequence " + q(sequence) +
                          " --out " + q(out) + " " + extra,
                      out / "log");
 }
-
-json read_json(const fs::path& path) { return json::parse(read_text(path)); }
 
 }  // namespace
 

@@ -17,6 +17,7 @@
 namespace {
 namespace fs = std::filesystem;
 using pvdb::testing::fresh_dir;
+using pvdb::testing::q;
 using pvdb::testing::read_text;
 
 // Runs `panopticvdb ARGS` with stdout and stderr in `log`; returns the exit status.
@@ -33,8 +34,6 @@ void require_cli(const std::string& args, const fs::path& log) {
 }
 
 nlohmann::json read_json(const fs::path& path) { return nlohmann::json::parse(read_text(path)); }
-
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
 
 }  // namespace
 
