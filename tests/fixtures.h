@@ -252,7 +252,9 @@ inline CommandResult run_command(const std::string& command, const fs::path& scr
 // A path quoted for the shell.
 inline std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
 
-inline nlohmann::json read_json(const fs::path& path) { return nlohmann::json::parse(read_text(path)); }
+inline nlohmann::json read_json(const fs::path& path) {
+  return nlohmann::json::parse(read_text(path));
+}
 
 #ifdef PVDB_CLI
 // Runs `panopticvdb ARGS`, output captured under `scratch`.
