@@ -1,7 +1,5 @@
 #include "grids/map_grids.h"
 
-#include <algorithm>
-
 namespace pvdb {
 
 MapGrids MapGrids::create(const MapSettings& settings) {
@@ -29,7 +27,7 @@ MapGrids MapGrids::create(const MapSettings& settings) {
 }
 
 std::vector<LeafSet> MapGrids::touch_leaves(const std::vector<openvdb::Coord>& origins,
-                                           std::vector<openvdb::Coord>* created) {
+                                            std::vector<openvdb::Coord>* created) {
   std::vector<LeafSet> leaves(origins.size());
   auto tsdf_acc = tsdf->getAccessor();
   auto weight_acc = weight->getAccessor();
@@ -54,22 +52,18 @@ std::size_t MapGrids::prune_unobserved(const std::vector<openvdb::Coord>& origin
     const auto* leaf = tsdf->tree().probeConstLeaf(o);
     if (!leaf || !leaf->isEmpty()) continue;
     delete tsdf->tree().stealNode<openvdb::FloatTree::LeafNodeType>(o, tsdf->background(), false);
-    delete weight->tree().stealNode<openvdb::FloatTree::LeafNodeType>(o, weight->background(), false);
-    delete instance->tree().stealNode<openvdb::Int32Tree::LeafNodeType>(o, instance->background(), false);
+    delete weight->tree().stealNode<openvdb::FloatTree::LeafNodeType>(o, weight->background(),
+                                                                      false);
+    delete instance->tree().stealNode<openvdb::Int32Tree::LeafNodeType>(o, instance->background(),
+                                                                        false);
     delete instance_weight->tree().stealNode<openvdb::FloatTree::LeafNodeType>(
         o, instance_weight->background(), false);
-    if (color) delete color->tree().stealNode<openvdb::Vec3STree::LeafNodeType>(o, color->background(), false);
+    if (color)
+      delete color->tree().stealNode<openvdb::Vec3STree::LeafNodeType>(o, color->background(),
+                                                                       false);
     ++removed;
   }
   return removed;
-}
-
-std::vector<LeafSet> MapGrids::all_leaves() {
-  std::vector<openvdb::Coord> origins;
-  origins.reserve(tsdf->tree().leafCount());
-  for (auto it = tsdf->tree().cbeginLeaf(); it; ++it) origins.push_back(it->origin());
-  std::sort(origins.begin(), origins.end());
-  return touch_leaves(origins);
 }
 
 std::size_t MapGrids::leaf_count() const { return tsdf->tree().leafCount(); }

@@ -45,9 +45,6 @@ struct MapGrids {
   // Invalidates LeafSet pointers to them. Returns how many were removed.
   std::size_t prune_unobserved(const std::vector<openvdb::Coord>& origins);
 
-  // Leaf pointers of every allocated leaf, ordered by origin (deterministic).
-  std::vector<LeafSet> all_leaves();
-
   std::size_t leaf_count() const;
   std::size_t observed_voxel_count() const;  // active voxels
   // Bytes held by the four core grids (tsdf, weight, instance, instance_weight), and with colour.

@@ -15,8 +15,8 @@ fs::path temporary_beside(const fs::path& target) {
   return target.parent_path() /
          ("." + target.filename().string() + ".tmp" + std::to_string(::getpid()));
 }
-}  // namespace
 
+// Calls write(temporary path), then renames the temporary over `target`.
 void write_atomically_via_path(const fs::path& target,
                                const std::function<void(const fs::path&)>& write) {
   const fs::path tmp = temporary_beside(target);
@@ -34,6 +34,8 @@ void write_atomically_via_path(const fs::path& target,
     throw InputError(target.string(), "cannot move the finished file into place: " + ec.message());
   }
 }
+
+}  // namespace
 
 void write_atomically(const fs::path& target, const std::function<void(std::ostream&)>& write) {
   write_atomically_via_path(target, [&](const fs::path& tmp) {

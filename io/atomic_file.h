@@ -13,10 +13,6 @@ namespace pvdb {
 void write_atomically(const std::filesystem::path& target,
                       const std::function<void(std::ostream&)>& write);
 
-// Same contract for writers that need a file path (e.g. OpenVDB's io::File).
-void write_atomically_via_path(const std::filesystem::path& target,
-                               const std::function<void(const std::filesystem::path&)>& write);
-
 // Writes a whole string atomically.
 void write_text_atomically(const std::filesystem::path& target, const std::string& text);
 

@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "fixtures.h"
+#include "map_compare.h"
 #include "grids/map_file.h"
 
 namespace fs = std::filesystem;
@@ -47,31 +48,11 @@ long checkpoint_position(const fs::path& out) {
 }
 
 // Every active voxel of `a` is active in `b` with the same value, and both have as many.
-template <typename GridPtr>
-void require_same_grid(const GridPtr& a, const GridPtr& b, const std::string& name) {
-  INFO("grid " << name);
-  REQUIRE(a);
-  REQUIRE(b);
-  REQUIRE(a->activeVoxelCount() == b->activeVoxelCount());
-  REQUIRE(a->tree().leafCount() == b->tree().leafCount());
-  CHECK(a->background() == b->background());
-  auto acc = b->getConstAccessor();
-  std::size_t differing = 0;
-  for (auto it = a->cbeginValueOn(); it; ++it) {
-    typename std::decay_t<decltype(*a)>::ValueType v;
-    if (!acc.probeValue(it.getCoord(), v) || !(v == *it)) ++differing;
-  }
-  CHECK(differing == 0);
-}
-
 void require_same_map(const fs::path& a_path, const fs::path& b_path) {
   const MapFile a = load_map(a_path), b = load_map(b_path);
   REQUIRE(a.grids.tsdf->activeVoxelCount() > 1000);
-  require_same_grid(a.grids.tsdf, b.grids.tsdf, "tsdf");
-  require_same_grid(a.grids.weight, b.grids.weight, "weight");
-  require_same_grid(a.grids.instance, b.grids.instance, "instance");
-  require_same_grid(a.grids.instance_weight, b.grids.instance_weight, "instance_weight");
-  require_same_grid(a.grids.color, b.grids.color, "color");
+  REQUIRE(a.grids.color);
+  require_same_grids(a.grids, b.grids);
   CHECK(a.instances_json == b.instances_json);
   CHECK(a.options_json == b.options_json);
 }

@@ -15,6 +15,7 @@
 #include "engine/mapper.h"
 #include "grids/map_file.h"
 #include "io/categories.h"
+#include "map_compare.h"
 #include "synthetic.h"
 
 using namespace pvdb;
@@ -522,18 +523,10 @@ TEST_CASE("panoptic map and instance table are identical with 1 and 2 threads",
     maps.push_back(load_map(path));
     tables.push_back(mapper.instances_json().dump());
   }
-  auto compare = [](const auto& ga, const auto& gb) {
-    auto acc = gb->getConstAccessor();
-    std::size_t n = 0;
-    for (auto it = ga->cbeginValueOn(); it; ++it, ++n) {
-      REQUIRE(acc.isValueOn(it.getCoord()));
-      REQUIRE(acc.getValue(it.getCoord()) == *it);
-    }
-    REQUIRE(n == gb->activeVoxelCount());
-    return n;
-  };
-  CHECK(compare(maps[0].grids.instance, maps[1].grids.instance) > 1000);
-  compare(maps[0].grids.instance_weight, maps[1].grids.instance_weight);
+  CHECK(pvdb::testing::require_same_grid(maps[0].grids.instance, maps[1].grids.instance,
+                                         "instance") > 1000);
+  pvdb::testing::require_same_grid(maps[0].grids.instance_weight, maps[1].grids.instance_weight,
+                                   "instance_weight");
   CHECK(maps[0].instances_json == maps[1].instances_json);
   CHECK(tables[0] == tables[1]);
   // Three boxes-and-sphere things plus the floor, whatever the flips.

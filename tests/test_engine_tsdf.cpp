@@ -13,6 +13,7 @@
 #include "engine/mapper.h"
 #include "grids/map_file.h"
 #include "io/error.h"
+#include "map_compare.h"
 #include "synthetic.h"
 
 using namespace pvdb;
@@ -46,27 +47,6 @@ std::filesystem::path temp_dir(const std::string& name) {
   auto p = std::filesystem::temp_directory_path() / ("pvdb_test_" + name + "_" + std::to_string(::getpid()));
   std::filesystem::create_directories(p);
   return p;
-}
-
-// Every active voxel of every grid equal, and the same topology.
-void require_same_map(const MapFile& a, const MapFile& b) {
-  REQUIRE(a.grids.leaf_count() == b.grids.leaf_count());
-  REQUIRE(a.grids.observed_voxel_count() == b.grids.observed_voxel_count());
-  auto compare = [](const auto& ga, const auto& gb) {
-    auto acc = gb->getConstAccessor();
-    std::size_t n = 0;
-    for (auto it = ga->cbeginValueOn(); it; ++it, ++n) {
-      REQUIRE(acc.isValueOn(it.getCoord()));
-      REQUIRE(acc.getValue(it.getCoord()) == *it);
-    }
-    REQUIRE(n == gb->activeVoxelCount());
-  };
-  compare(a.grids.tsdf, b.grids.tsdf);
-  compare(a.grids.weight, b.grids.weight);
-  compare(a.grids.instance, b.grids.instance);
-  compare(a.grids.instance_weight, b.grids.instance_weight);
-  REQUIRE(static_cast<bool>(a.grids.color) == static_cast<bool>(b.grids.color));
-  if (a.grids.color) compare(a.grids.color, b.grids.color);
 }
 
 }  // namespace
@@ -194,7 +174,7 @@ TEST_CASE("same map whatever the thread count, and .vdb round trip voxel for vox
     REQUIRE(live.vertices.size() == loaded.vertices.size());
     REQUIRE(live.faces == loaded.faces);
   }
-  require_same_map(maps[0], maps[1]);
+  pvdb::testing::require_same_grids(maps[0].grids, maps[1].grids);
   CHECK(maps[0].grids.settings.voxel_size == Approx(0.03));
   CHECK(maps[0].grids.settings.truncation == Approx(0.09));
   std::filesystem::remove_all(dir);

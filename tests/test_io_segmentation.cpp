@@ -6,6 +6,7 @@
 #include <set>
 
 #include "fixtures.h"
+#include "input_error.h"
 #include "io/error.h"
 #include "io/segmentation_reader.h"
 
@@ -14,19 +15,6 @@ using namespace pvdb;
 using namespace pvdb::testing;
 
 namespace {
-
-template <typename F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    FAIL("expected InputError, got: " << e.what());
-  }
-  FAIL("expected InputError, nothing was thrown");
-  return {};
-}
 
 CategorySet room_categories() {
   return CategorySet({{1, "wall", false}, {5, "chair", true}, {7, "table", true}});

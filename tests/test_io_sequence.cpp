@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "fixtures.h"
+#include "input_error.h"
 #include "io/camera.h"
 #include "io/error.h"
 #include "io/image.h"
@@ -16,20 +17,6 @@ using namespace pvdb;
 using namespace pvdb::testing;
 
 namespace {
-
-// The InputError message `f` throws; fails the test when it throws nothing or something else.
-template <typename F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    FAIL("expected InputError, got: " << e.what());
-  }
-  FAIL("expected InputError, nothing was thrown");
-  return {};
-}
 
 Eigen::Matrix4d translation(double x, double y, double z) {
   Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
