@@ -108,6 +108,11 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--min-segment-pixels", o.min_segment_pixels},
           {"--class-threshold", o.class_threshold},
           {"--released-vote", o.released_vote},
+          {"--birth-iou", as.lap.birth_iou},
+          {"--class-weight", as.lap.class_weight},
+          {"--containment", as.lap.containment},
+          {"--merge", o.merge_instances},
+          {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
           {"mapper", o.to_json()}};
 }
 
@@ -336,7 +341,7 @@ void run(const ReconstructArgs& a) {
     }
     if (segmentation) {
       per_frame.push_back({{"frame", number}, {"detections", s.detections}, {"targets", s.targets},
-                           {"matches", s.matches}, {"new_ids", s.new_instances},
+                           {"matches", s.matches}, {"new_ids", s.new_instances}, {"merges", s.merges},
                            {"stuff_segments", s.stuff_segments}, {"outlier_voxels", s.outlier_voxels},
                            {"warnings", seg.warnings.size()}});
     }

@@ -17,9 +17,24 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "Voxels within this |sdf| (metres) of the surface take labels (0 = truncation)");
   cmd.add_flag("--carve", base.carve, "Also update allocated voxels in front of the band (free space)");
   cmd.add_flag("--no-color", no_color, "Do not integrate colour");
-  cmd.add_option("--association", association, "hungarian | greedy")->capture_default_str();
+  cmd.add_option("--association", association,
+                 "lap (gated LAP with birth costs) | hungarian (the paper) | greedy (PanopticFusion)")
+      ->capture_default_str();
+  cmd.add_option("--birth-iou", base.association.lap.birth_iou,
+                 "lap: score a match must exceed, else a new instance")->capture_default_str();
+  cmd.add_option("--class-weight", base.association.lap.class_weight,
+                 "lap: discount of the score for class disagreement, in [0, 1]")->capture_default_str();
+  cmd.add_option("--containment", base.association.lap.containment,
+                 "lap: share of a detection inside a target matched this frame that joins it (>1 = off)")
+      ->capture_default_str();
+  cmd.add_option("--merge", merge, "Online merging of instances: auto (on for lap) | on | off")
+      ->capture_default_str();
+  cmd.add_option("--vote-weight", vote_weight,
+                 "Eq. 1 vote weight w: one (released code) | tsdf (the voxel's TSDF weight)")
+      ->capture_default_str();
   cmd.add_option("--likelihood", likelihood, "iou | bhattacharyya")->capture_default_str();
-  cmd.add_option("--threshold", threshold, "paper (1/n) | released (0.25/detections) | a value")
+  cmd.add_option("--threshold", threshold,
+                 "hungarian: paper (1/candidates) | detections (1/D) | released (0.25/D) | a value")
       ->capture_default_str();
   cmd.add_option("--threshold-multiplier", base.association.multiplier, "Scales the association threshold")
       ->capture_default_str();
@@ -35,7 +50,7 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
   cmd.add_option("--gaussian-confidence", base.outliers.gaussian_confidence,
                  "Gaussian interval: kept probability mass")->capture_default_str();
   cmd.add_option("--min-segment-pixels", base.min_segment_pixels,
-                 "Smaller segments (on the scaled image) are ignored")->capture_default_str();
+                 "Smaller segments (full-resolution pixels) are ignored")->capture_default_str();
   cmd.add_option("--class-threshold", base.class_threshold, "Eq. 2 theta: winning class share, else void")
       ->capture_default_str();
   cmd.add_flag("--released-vote", released_vote, "Eq. 1 flip sets W := w - W as in the released code");
@@ -58,6 +73,18 @@ MapperOptions MapperCliOptions::resolve() const {
   o.association.value = t.value;
   o.released_vote = released_vote;
   o.outliers.filter = association::parse_outlier_filter(outliers);
+  if (!(o.association.lap.class_weight >= 0 && o.association.lap.class_weight <= 1))
+    throw std::invalid_argument("--class-weight must be in [0, 1]");
+  if (!(o.association.lap.birth_iou >= 0 && o.association.lap.birth_iou < 1))
+    throw std::invalid_argument("--birth-iou must be in [0, 1)");
+  if (!(o.association.lap.containment >= 0))
+    throw std::invalid_argument("--containment must be non-negative");
+  if (merge != "auto" && merge != "on" && merge != "off")
+    throw std::invalid_argument("--merge must be auto, on or off, not '" + merge + "'");
+  o.merge_instances = merge == "on" || (merge == "auto" && o.association.method == association::Method::kLap);
+  if (vote_weight != "one" && vote_weight != "tsdf")
+    throw std::invalid_argument("--vote-weight must be one or tsdf, not '" + vote_weight + "'");
+  o.tsdf_vote_weight = vote_weight == "tsdf";
   return o;
 }
 

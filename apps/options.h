@@ -12,7 +12,8 @@ struct MapperCliOptions {
   MapperOptions base;
   bool no_color = false;
   int pixel_stride = 0;
-  std::string association = "hungarian", likelihood = "iou", threshold = "paper", outliers = "none";
+  std::string association = "lap", likelihood = "iou", threshold = "paper", outliers = "none";
+  std::string merge = "auto", vote_weight = "one";
   bool released_vote = false;
 
   void add_to(CLI::App& cmd);

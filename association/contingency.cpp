@@ -49,6 +49,24 @@ void check(const Contingency& table) {
       if (c < 0 || c > std::min(table.detection_size[d], table.target_size[t]))
         fail("joint count outside [0, min(N_d, M_t)]");
     }
+  const bool no_mapped = table.detection_mapped.empty() && table.target_labelled.empty();
+  const bool full_mapped = table.detection_mapped.size() == static_cast<std::size_t>(rows) &&
+                           table.target_labelled.size() == cols;
+  if (!no_mapped && !full_mapped) fail("N'_d and M'_t are not of sizes D and T");
+  if (full_mapped) {
+    for (int d = 0; d < rows; ++d)
+      if (table.detection_mapped[d] < 0 || table.detection_mapped[d] > table.detection_size[d])
+        fail("N'_d outside [0, N_d]");
+    for (std::size_t t = 0; t < cols; ++t)
+      if (table.target_labelled[t] < 0 || table.target_labelled[t] > table.target_size[t])
+        fail("M'_t outside [0, M_t]");
+    for (int d = 0; d < rows; ++d)
+      for (std::size_t t = 0; t < cols; ++t) {
+        const std::int64_t c = table.at(d, static_cast<int>(t));
+        if (c > table.detection_mapped[d] || c > table.target_labelled[t])
+          fail("joint count above N'_d or M'_t");
+      }
+  }
   const bool no_moments = table.detection_moments.empty() && table.target_moments.empty();
   const bool full_moments = table.detection_moments.size() == static_cast<std::size_t>(rows) &&
                             table.target_moments.size() == cols;

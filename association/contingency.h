@@ -25,6 +25,10 @@ struct Contingency {
   std::vector<std::int64_t> detection_size;  // N_d: visible voxels whose pixel shows detection d
   std::vector<std::int64_t>
       target_size;  // M_t: visible voxels whose current instance is targets[t]
+  // Optional (empty = not measured), for the gated LAP's union over what the map can know:
+  // N'_d: voxels of detection d that already carry an instance (thing or stuff) in the map;
+  // M'_t: voxels of targets[t] seen at a labelled pixel (a segment, not void).
+  std::vector<std::int64_t> detection_mapped, target_labelled;
   // Filled only for the Bhattacharyya likelihood: moments of each detection's and target's voxels.
   std::vector<Moments> detection_moments, target_moments;
 
@@ -34,8 +38,9 @@ struct Contingency {
 };
 
 // Throws std::invalid_argument unless the table is consistent: sizes match D and T, targets are
-// sorted, distinct and non-zero, counts are non-negative, every C[d,t] <= min(N_d, M_t), and the
-// moment vectors are either empty or of sizes D and T.
+// sorted, distinct and non-zero, counts are non-negative, every C[d,t] <= min(N_d, M_t), the
+// moment vectors are either empty or of sizes D and T, and N'_d, M'_t are either both empty or of
+// sizes D and T with C[d,t] <= N'_d <= N_d and C[d,t] <= M'_t <= M_t.
 void check(const Contingency& table);
 
 }  // namespace pvdb::association

@@ -1,5 +1,6 @@
 #include "association/policy.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -19,20 +20,104 @@ double detection_threshold(const AssociationOptions& options, int candidates, in
   if (candidates <= 0) return 0.0;
   double base = options.value;
   if (options.rule == ThresholdRule::kPaper) base = 1.0 / candidates;
+  if (options.rule == ThresholdRule::kDetections) base = 1.0 / num_detections;
   if (options.rule == ThresholdRule::kReleased) base = kReleasedBase / num_detections;
   return base * options.multiplier;
 }
 
-AssociationResult associate(const Contingency& table, const AssociationOptions& options) {
-  const Matrix raw = options.likelihood == Likelihood::kIoU
-                         ? iou_matrix(table)
-                         : bhattacharyya_matrix(table, options.covariance_regulariser);
-  const int rows = raw.rows;
+Matrix lap_scores(const Contingency& table, const LapOptions& options,
+                  const MapEvidence* evidence) {
+  check(table);
+  const int rows = table.num_detections, cols = static_cast<int>(table.targets.size());
+  if (evidence && (evidence->detection_category.size() != static_cast<std::size_t>(rows) ||
+                   evidence->target_votes.size() != static_cast<std::size_t>(cols)))
+    throw std::invalid_argument("map evidence is not of sizes D and T");
+  const bool mapped = !table.detection_mapped.empty();
+  const std::vector<std::int64_t>& n = mapped ? table.detection_mapped : table.detection_size;
+  const std::vector<std::int64_t>& m = mapped ? table.target_labelled : table.target_size;
+  Matrix s{rows, cols, std::vector<double>(table.joint.size(), 0.0)};
+  for (int t = 0; t < cols; ++t) {
+    double total = 0;
+    if (evidence)
+      for (const auto& [category, votes] : evidence->target_votes[t]) total += votes;
+    for (int d = 0; d < rows; ++d) {
+      const std::int64_t c = table.at(d, t);
+      if (c == 0) continue;
+      double agreement = 1.0;
+      if (evidence) {
+        const auto& votes = evidence->target_votes[t];
+        const auto it = votes.find(evidence->detection_category[d]);
+        const double own = it == votes.end() ? 0.0 : it->second;
+        agreement = (own + 0.5 * options.class_prior) / (total + options.class_prior);
+      }
+      const double iou = static_cast<double>(c) / static_cast<double>(n[d] + m[t] - c);
+      s.values[static_cast<std::size_t>(d) * cols + t] =
+          iou * (1.0 - options.class_weight * (1.0 - agreement));
+    }
+  }
+  return s;
+}
+
+namespace {
+
+void associate_lap(const Contingency& table, const AssociationOptions& options,
+                   const MapEvidence* evidence, AssociationResult& result) {
+  const LapOptions& lap = options.lap;
+  const Matrix s = lap_scores(table, lap, evidence);
+  const int rows = s.rows, cols = s.cols;
+  std::vector<double> gain(s.values.size());
+  for (std::size_t i = 0; i < gain.size(); ++i) gain[i] = std::max(0.0, s.values[i] - lap.birth_iou);
+  const std::vector<int> pick = solve_assignment_max(gain, rows, cols);
+  std::vector<int> column(rows, -1);
+  for (int d = 0; d < rows; ++d) {
+    result.threshold[d] = lap.birth_iou;
+    if (pick[d] < 0) continue;
+    result.likelihood[d] = result.score[d] = s(d, pick[d]);
+    if (gain[static_cast<std::size_t>(d) * cols + pick[d]] > 0) column[d] = pick[d];
+  }
+  // Step 3: parts of an object another detection of the same category matched.
+  const std::vector<std::int64_t>& n =
+      table.detection_mapped.empty() ? table.detection_size : table.detection_mapped;
+  const std::vector<int> matched = column;
+  for (int d = 0; d < rows; ++d) {
+    if (matched[d] >= 0 || n[d] == 0) continue;
+    int best = -1;
+    for (int t = 0; t < cols; ++t)
+      if (table.at(d, t) > 0 && (best < 0 || table.at(d, t) > table.at(d, best))) best = t;
+    if (best < 0 || static_cast<double>(table.at(d, best)) < lap.containment * n[d]) continue;
+    for (int other = 0; other < rows; ++other) {
+      const bool same_category =
+          !evidence || evidence->detection_category[other] == evidence->detection_category[d];
+      if (other != d && matched[other] == best && same_category) {
+        column[d] = best;
+        result.likelihood[d] = result.score[d] = s(d, best);
+        break;
+      }
+    }
+  }
+  for (int d = 0; d < rows; ++d)
+    if (column[d] >= 0) result.instance_for_detection[d] = table.targets[column[d]];
+}
+
+}  // namespace
+
+AssociationResult associate(const Contingency& table, const AssociationOptions& options,
+                            const MapEvidence* evidence) {
   AssociationResult result;
+  const int rows = table.num_detections;
   result.instance_for_detection.assign(rows, 0);
   result.likelihood.assign(rows, 0.0);
   result.score.assign(rows, 0.0);
   result.threshold.assign(rows, 0.0);
+  if (options.method == Method::kLap) {
+    associate_lap(table, options, evidence, result);
+    for (std::int32_t id : result.instance_for_detection)
+      (id != 0 ? result.matches : result.new_instances)++;
+    return result;
+  }
+  const Matrix raw = options.likelihood == Likelihood::kIoU
+                         ? iou_matrix(table)
+                         : bhattacharyya_matrix(table, options.covariance_regulariser);
 
   if (options.method == Method::kGreedy) {
     const std::vector<int> pick =
@@ -62,10 +147,11 @@ AssociationResult associate(const Contingency& table, const AssociationOptions& 
 }
 
 Method parse_method(const std::string& text) {
+  if (text == "lap") return Method::kLap;
   if (text == "hungarian") return Method::kHungarian;
   if (text == "greedy") return Method::kGreedy;
-  throw std::invalid_argument("association method: expected hungarian or greedy, got '" + text +
-                              "'");
+  throw std::invalid_argument("association method: expected lap, hungarian or greedy, got '" +
+                              text + "'");
 }
 
 Likelihood parse_likelihood(const std::string& text) {
@@ -77,9 +163,11 @@ Likelihood parse_likelihood(const std::string& text) {
 
 ThresholdChoice parse_threshold(const std::string& text) {
   if (text == "paper") return {ThresholdRule::kPaper, 0.0};
+  if (text == "detections") return {ThresholdRule::kDetections, 0.0};
   if (text == "released") return {ThresholdRule::kReleased, 0.0};
   const std::string problem =
-      "association threshold: expected paper, released or a number in [0, 1], got '" + text + "'";
+      "association threshold: expected paper, detections, released or a number in [0, 1], got '" +
+      text + "'";
   // Plain decimal numbers only: std::stod alone would also take leading spaces and hex floats.
   if (text.empty() || text.find_first_not_of("0123456789.eE+-") != std::string::npos)
     throw std::invalid_argument(problem);
@@ -96,7 +184,15 @@ ThresholdChoice parse_threshold(const std::string& text) {
 }
 
 std::string to_string(Method method) {
-  return method == Method::kHungarian ? "hungarian" : "greedy";
+  switch (method) {
+    case Method::kLap:
+      return "lap";
+    case Method::kHungarian:
+      return "hungarian";
+    case Method::kGreedy:
+      break;
+  }
+  return "greedy";
 }
 
 std::string to_string(Likelihood likelihood) {
@@ -107,6 +203,8 @@ std::string to_string(ThresholdRule rule) {
   switch (rule) {
     case ThresholdRule::kPaper:
       return "paper";
+    case ThresholdRule::kDetections:
+      return "detections";
     case ThresholdRule::kReleased:
       return "released";
     case ThresholdRule::kFixed:

@@ -15,7 +15,23 @@
 //        kFixed:    value.
 // Greedy (PanopticFusion's baseline): greedy_assignment on L with threshold greedy_iou (strictly
 //   greater matches); rule, value and multiplier are not used.
+// Lap (the gated LAP, this project's default): "start a new instance" is a choice inside the
+//   optimisation rather than a threshold applied after it.
+//   1. s[d,t] = IoU'[d,t] * (1 - class_weight * (1 - p_t(c_d))), where IoU' = C / (N'_d + M'_t - C)
+//      counts in the union only what the map can know (detection voxels that already carry an
+//      instance, target voxels seen at labelled pixels; the raw N_d, M_t when those are not
+//      measured), and p_t(c_d) is the share of target t's class votes (plus class_prior
+//      pseudo-votes split evenly between agree and disagree) for the detection's category: an
+//      established instance of another class needs more overlap, a fresh one is near neutral.
+//   2. The LAP on the D x (T + D) matrix [s | birth], birth[d, T+d] = birth_iou and -inf elsewhere,
+//      picks match-or-new jointly. Subtracting each row's birth value leaves the same optimum, so
+//      it is solved as the rectangular LAP on gains max(0, s - birth_iou), a zero gain reading as
+//      "new instance": a detection whose best pair is taken falls back to its second best.
+//   3. An unmatched detection with at least `containment` of its N'_d voxels in one target that
+//      another detection of the same category matched this frame joins that target (the 2D
+//      segmenter split one object; a one-to-one LAP alone would start a duplicate).
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -24,15 +40,32 @@
 
 namespace pvdb::association {
 
-enum class Method { kHungarian, kGreedy };
+enum class Method { kHungarian, kGreedy, kLap };
 enum class Likelihood { kIoU, kBhattacharyya };
-enum class ThresholdRule { kPaper, kReleased, kFixed };
+// kPaper: 1/n_d, n_d the candidates of detection d; kDetections: 1/D, the literal "number of
+// possible matches" read as the frame's detections; kReleased: 0.25/D; kFixed: a value.
+enum class ThresholdRule { kPaper, kDetections, kReleased, kFixed };
 
 // kReleased's numerator: the released code's new-target likelihood.
 constexpr double kReleasedBase = 0.25;
 
+// Method::kLap's knobs (see the top of this file); defaults chosen by scripts/association_sweep.
+struct LapOptions {
+  double birth_iou = 0.15;    // a match must score above this, else a new instance
+  double class_weight = 0.5;  // how much class disagreement discounts the score, in [0, 1]
+  double class_prior = 1.0;   // pseudo-votes of the class agreement prior, > 0
+  double containment = 0.5;   // share of N'_d inside a target matched this frame; > 1 = off
+};
+
+// What the map knows beyond this frame's contingency, for Method::kLap: the category of each
+// detection (D entries) and the class votes of each target so far (T entries, table order).
+struct MapEvidence {
+  std::vector<int> detection_category;
+  std::vector<std::map<int, double>> target_votes;
+};
+
 struct AssociationOptions {
-  Method method = Method::kHungarian;
+  Method method = Method::kLap;
   Likelihood likelihood = Likelihood::kIoU;
   ThresholdRule rule = ThresholdRule::kPaper;
   double value = 0.0;  // the threshold of kFixed
@@ -41,6 +74,7 @@ struct AssociationOptions {
   // Hungarian only: a pair whose raw likelihood is below this is never a match (0 = the paper:
   // any overlap may match). Guards the 1/n rule against a lone candidate with a sliver of overlap.
   double min_likelihood = 0.0;
+  LapOptions lap;
   // m^2 added to each covariance diagonal for kBhattacharyya; set it to voxel_variance(voxel size).
   double covariance_regulariser = voxel_variance(0.05);
 };
@@ -59,18 +93,25 @@ struct AssociationResult {
 double detection_threshold(const AssociationOptions& options, int candidates, int num_detections);
 
 // Runs the policy above. O(D * T) plus the LAP on the D x T matrix. Throws std::invalid_argument
-// when check(table) fails, or for kBhattacharyya without moments.
-AssociationResult associate(const Contingency& table, const AssociationOptions& options);
+// when check(table) fails, for kBhattacharyya without moments, or when kLap's evidence (null
+// allowed: no classes known) has sizes other than D and T.
+AssociationResult associate(const Contingency& table, const AssociationOptions& options,
+                            const MapEvidence* evidence = nullptr);
+
+// kLap's score matrix s[d,t] of step 1 (D x T).
+Matrix lap_scores(const Contingency& table, const LapOptions& options,
+                  const MapEvidence* evidence);
 
 // CLI option parsers; each throws std::invalid_argument with a one-line message naming the
 // option and the accepted values.
-Method parse_method(const std::string& text);          // "hungarian" | "greedy"
+Method parse_method(const std::string& text);          // "lap" | "hungarian" | "greedy"
 Likelihood parse_likelihood(const std::string& text);  // "iou" | "bhattacharyya"
 struct ThresholdChoice {
   ThresholdRule rule = ThresholdRule::kPaper;
   double value = 0.0;  // set for kFixed
 };
-ThresholdChoice parse_threshold(const std::string& text);  // "paper" | "released" | number in [0,1]
+// "paper" | "detections" | "released" | number in [0,1]
+ThresholdChoice parse_threshold(const std::string& text);
 
 // Names for reports: the words the parsers accept (kFixed reads "fixed").
 std::string to_string(Method method);

@@ -48,6 +48,7 @@ std::size_t filter_detection_outliers(const std::vector<LeafSet>& leaves,
       voxel_segment[i] = -1;
       --table.detection_size[d];
       const std::int32_t current = leaves[i / 512].instance->buffer().data()[i % 512];
+      if (current != 0 && !table.detection_mapped.empty()) --table.detection_mapped[d];
       const auto t = std::lower_bound(table.targets.begin(), table.targets.end(), current);
       if (t != table.targets.end() && *t == current)
         --table.joint[static_cast<std::size_t>(d) * table.targets.size() + (t - table.targets.begin())];

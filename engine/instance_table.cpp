@@ -1,5 +1,7 @@
 #include "engine/instance_table.h"
 
+#include <algorithm>
+
 #include <nlohmann/json.hpp>
 
 #include "io/error.h"
@@ -33,6 +35,46 @@ void InstanceTable::vote(std::int32_t id, int category, double votes, int frame)
   r.last_frame = frame;
 }
 
+void InstanceTable::add_voxels(std::int32_t id, std::int64_t delta) {
+  if (id > 0 && id <= static_cast<std::int32_t>(records_.size())) records_[id - 1].voxels += delta;
+}
+
+void InstanceTable::set_voxel_counts(const std::vector<std::int64_t>& counts) {
+  for (InstanceRecord& r : records_)
+    r.voxels = static_cast<std::size_t>(r.id) < counts.size() ? counts[r.id] : 0;
+}
+
+void InstanceTable::count_together(std::int32_t a, std::int32_t b) { ++pairs_[{a, b}].together; }
+
+void InstanceTable::count_apart_if_tracked(std::int32_t a, std::int32_t b) {
+  const auto it = pairs_.find({a, b});
+  if (it != pairs_.end()) ++it->second.apart;
+}
+
+void InstanceTable::merge(std::int32_t from, std::int32_t into) {
+  InstanceRecord& f = records_.at(from - 1);
+  InstanceRecord& t = records_.at(into - 1);
+  for (const auto& [category, votes] : f.class_votes) t.class_votes[category] += votes;
+  f.class_votes.clear();
+  t.voxels += f.voxels;
+  f.voxels = 0;
+  t.first_frame = std::min(t.first_frame, f.first_frame);
+  t.last_frame = std::max(t.last_frame, f.last_frame);
+  f.merged_into = into;
+  std::map<std::pair<std::int32_t, std::int32_t>, PairCounts> moved;
+  for (const auto& [pair, counts] : pairs_) {
+    std::pair<std::int32_t, std::int32_t> p = pair;
+    if (p.first == from) p.first = into;
+    if (p.second == from) p.second = into;
+    if (p.first == p.second) continue;
+    if (p.first > p.second) std::swap(p.first, p.second);
+    PairCounts& c = moved[p];
+    c.together += counts.together;
+    c.apart += counts.apart;
+  }
+  pairs_ = std::move(moved);
+}
+
 int InstanceTable::class_of(std::int32_t id, double threshold) const {
   const InstanceRecord* r = find(id);
   if (!r || r->class_votes.empty()) return 0;
@@ -58,10 +100,10 @@ const InstanceRecord* InstanceTable::find(std::int32_t id) const {
   return &records_[id - 1];
 }
 
-nlohmann::json InstanceTable::to_json(double threshold,
-                                      const std::vector<std::int64_t>& voxel_counts) const {
+nlohmann::json InstanceTable::to_json(double threshold, bool owners_only) const {
   nlohmann::json list = nlohmann::json::array();
   for (const InstanceRecord& r : records_) {
+    if (owners_only && r.voxels == 0 && r.merged_into == 0) continue;
     nlohmann::json votes = nlohmann::json::object();
     for (const auto& [category, v] : r.class_votes) votes[std::to_string(category)] = v;
     nlohmann::json item = {{"id", r.id},
@@ -69,11 +111,15 @@ nlohmann::json InstanceTable::to_json(double threshold,
                            {"thing", r.is_thing},
                            {"class_votes", votes},
                            {"first_frame", r.first_frame},
-                           {"last_frame", r.last_frame}};
-    if (static_cast<std::size_t>(r.id) < voxel_counts.size()) item["voxels"] = voxel_counts[r.id];
+                           {"last_frame", r.last_frame},
+                           {"voxels", r.voxels}};
+    if (r.merged_into != 0) item["merged_into"] = r.merged_into;
     list.push_back(item);
   }
-  return {{"class_threshold", threshold}, {"instances", list}};
+  nlohmann::json pairs = nlohmann::json::array();
+  for (const auto& [pair, counts] : pairs_)
+    pairs.push_back({pair.first, pair.second, counts.together, counts.apart});
+  return {{"class_threshold", threshold}, {"instances", list}, {"pairs", pairs}};
 }
 
 InstanceTable InstanceTable::from_json(const nlohmann::json& j, const std::string& source) {
@@ -89,10 +135,21 @@ InstanceTable InstanceTable::from_json(const nlohmann::json& j, const std::strin
       r.last_frame = item.at("last_frame").get<int>();
       for (const auto& [category, v] : item.at("class_votes").items())
         r.class_votes[std::stoi(category)] = v.get<double>();
+      r.voxels = item.value("voxels", std::int64_t{0});
+      r.merged_into = item.value("merged_into", std::int32_t{0});
+      if (r.merged_into < 0 || r.merged_into == id ||
+          r.merged_into > static_cast<std::int32_t>(j.at("instances").size()))
+        throw InputError(source, "instance " + std::to_string(id) + " merged into an invalid id");
       if (!thing) {
         if (r.class_votes.size() != 1) throw InputError(source, "a stuff instance needs one class");
         table.stuff_ids_[r.class_votes.begin()->first] = id;
       }
+    }
+    for (const auto& p : j.value("pairs", nlohmann::json::array())) {
+      const auto a = p.at(0).get<std::int32_t>(), b = p.at(1).get<std::int32_t>();
+      if (!(a > 0 && a < b && b <= static_cast<std::int32_t>(table.records_.size())))
+        throw InputError(source, "malformed instance table: pair of ids out of range");
+      table.pairs_[{a, b}] = {p.at(2).get<int>(), p.at(3).get<int>()};
     }
   } catch (const nlohmann::json::exception& e) {
     throw InputError(source, std::string("malformed instance table: ") + e.what());

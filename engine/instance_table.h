@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json_fwd.hpp>
@@ -15,6 +16,13 @@ struct InstanceRecord {
   bool is_thing = true;
   std::map<int, double> class_votes;  // category id -> summed votes (counts or scores)
   int first_frame = -1, last_frame = -1;
+  std::int64_t voxels = 0;        // map voxels holding this id (kept up to date by the Mapper)
+  std::int32_t merged_into = 0;   // the id that absorbed this one (0 = not merged)
+};
+
+// Per pair of thing ids: frames where one detection covered both, and where two held them.
+struct PairCounts {
+  int together = 0, apart = 0;
 };
 
 class InstanceTable {
@@ -25,6 +33,20 @@ class InstanceTable {
   std::int32_t stuff_id(int category, int frame);
   // Adds `votes` for `category` to instance `id` and marks it seen in `frame`.
   void vote(std::int32_t id, int category, double votes, int frame);
+  // Adds `delta` to the voxel count of `id` (ids outside the table are ignored).
+  void add_voxels(std::int32_t id, std::int64_t delta);
+  // Replaces every voxel count: counts[id] (missing entries = 0).
+  void set_voxel_counts(const std::vector<std::int64_t>& counts);
+
+  // Merge evidence between thing ids (first < second), kept across frames and checkpoints.
+  void count_together(std::int32_t a, std::int32_t b);
+  void count_apart_if_tracked(std::int32_t a, std::int32_t b);  // only pairs seen together
+  const std::map<std::pair<std::int32_t, std::int32_t>, PairCounts>& pair_counts() const {
+    return pairs_;
+  }
+  // Moves `from` into `into`: class votes summed, voxel count moved, frames widened, `from`
+  // marked merged_into; pair counts of `from` go to `into` (summed), the pair itself dropped.
+  void merge(std::int32_t from, std::int32_t into);
 
   // Paper eq. 2: the category with the most votes when its share exceeds `threshold`, else 0.
   int class_of(std::int32_t id, double threshold) const;
@@ -35,9 +57,12 @@ class InstanceTable {
   const InstanceRecord* find(std::int32_t id) const;
   const std::vector<InstanceRecord>& records() const { return records_; }
 
-  // JSON object {"instances": [...]} with id, class (at `threshold`), thing, votes, frames, plus
-  // voxel counts when given (indexed by id).
-  nlohmann::json to_json(double threshold, const std::vector<std::int64_t>& voxel_counts = {}) const;
+  // JSON object {"instances": [...], "pairs": [...]}: every record with id, class (at
+  // `threshold`), thing, votes, frames, voxels, merged_into; and the pair counts. The full state,
+  // for map files and checkpoints. With `owners_only`, records that own no voxels and were not
+  // merged (ghosts: ids given once whose voxels never flipped to them) are left out, as in
+  // instances.json.
+  nlohmann::json to_json(double threshold, bool owners_only = false) const;
   // Inverse of to_json; throws InputError naming `source` on malformed content.
   static InstanceTable from_json(const nlohmann::json& j, const std::string& source);
 
@@ -46,6 +71,7 @@ class InstanceTable {
   std::vector<InstanceRecord> records_;  // records_[id - 1]
   std::vector<char> thing_flags_{0};
   std::map<int, std::int32_t> stuff_ids_;
+  std::map<std::pair<std::int32_t, std::int32_t>, PairCounts> pairs_;
 };
 
 }  // namespace pvdb

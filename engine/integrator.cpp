@@ -1,9 +1,12 @@
 #include "engine/integrator.h"
 
 #include <algorithm>
+#include <atomic>
+#include <map>
 #include <cmath>
 #include <unordered_map>
 
+#include <openvdb/tree/LeafManager.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
@@ -207,7 +210,9 @@ struct PairKey {
 struct Tally {
   std::unordered_map<std::uint64_t, std::int64_t> joint;  // (detection, instance) -> voxels
   std::unordered_map<std::int32_t, std::int64_t> target;  // thing instance -> visible voxels
+  std::unordered_map<std::int32_t, std::int64_t> target_labelled;  // ... seen at a labelled pixel
   std::vector<std::int64_t> detection_size;
+  std::vector<std::int64_t> detection_mapped;  // detection voxels already carrying an instance
   std::vector<association::Moments> detection_moments;
   std::unordered_map<std::int32_t, association::Moments> target_moments;
 };
@@ -235,6 +240,7 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
   tbb::enumerable_thread_specific<Tally> tallies([&] {
     Tally t;
     t.detection_size.assign(num_det, 0);
+    t.detection_mapped.assign(num_det, 0);
     if (labels && labels->moments) t.detection_moments.assign(num_det, {});
     return t;
   });
@@ -285,11 +291,13 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
             const Coord ijk = o + Coord(x, y, z);
             if (current_is_thing) {
               ++tally->target[current];
+              if (segment >= 0) ++tally->target_labelled[current];
               if (labels->moments) tally->target_moments[current].add(ijk.x(), ijk.y(), ijk.z());
             }
             const int det = segment >= 0 ? labels->detection_of_segment[segment] : -1;
             if (det < 0) continue;
             ++tally->detection_size[det];
+            if (current != 0) ++tally->detection_mapped[det];
             if (labels->moments) tally->detection_moments[det].add(ijk.x(), ijk.y(), ijk.z());
             if (current_is_thing) ++tally->joint[PairKey::make(det, current)];
           }
@@ -304,16 +312,21 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
   association::Contingency& c = result.contingency;
   c.num_detections = num_det;
   c.detection_size.assign(num_det, 0);
+  c.detection_mapped.assign(num_det, 0);
   if (labels->moments) c.detection_moments.assign(num_det, {});
   std::unordered_map<std::uint64_t, std::int64_t> joint;
-  std::unordered_map<std::int32_t, std::int64_t> target;
+  std::unordered_map<std::int32_t, std::int64_t> target, target_labelled;
   std::unordered_map<std::int32_t, association::Moments> target_moments;
   for (auto& t : tallies) {
-    for (int d = 0; d < num_det; ++d) c.detection_size[d] += t.detection_size[d];
+    for (int d = 0; d < num_det; ++d) {
+      c.detection_size[d] += t.detection_size[d];
+      c.detection_mapped[d] += t.detection_mapped[d];
+    }
     if (labels->moments)
       for (int d = 0; d < num_det; ++d) c.detection_moments[d].merge(t.detection_moments[d]);
     for (auto& [key, count] : t.joint) joint[key] += count;
     for (auto& [id, count] : t.target) target[id] += count;
+    for (auto& [id, count] : t.target_labelled) target_labelled[id] += count;
     for (auto& [id, m] : t.target_moments) target_moments[id].merge(m);
   }
   for (auto& [key, count] : joint) c.targets.push_back(static_cast<std::int32_t>(key & 0xFFFFFFFFu));
@@ -328,6 +341,7 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
   }
   for (auto id : c.targets) {
     c.target_size.push_back(target[id]);
+    c.target_labelled.push_back(target_labelled[id]);
     if (labels->moments) c.target_moments.push_back(target_moments[id]);
   }
   if (labels->moments) {
@@ -353,22 +367,66 @@ void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w, 
   }
 }
 
-void vote_instances(const std::vector<LeafSet>& leaves,
-                    const std::vector<std::int32_t>& voxel_segment,
-                    const std::vector<std::int32_t>& instance_of_segment, float w, VoteRule rule) {
+std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
+    const std::vector<LeafSet>& leaves, const std::vector<std::int32_t>& voxel_segment,
+    const std::vector<std::int32_t>& instance_of_segment, VoteWeight weighting, VoteRule rule) {
+  using Changes = std::unordered_map<std::int32_t, std::int64_t>;
+  tbb::enumerable_thread_specific<Changes> changes;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
+    Changes& local = changes.local();
     for (std::size_t li = range.begin(); li != range.end(); ++li) {
       std::int32_t* ids = leaves[li].instance->buffer().data();
       float* weights = leaves[li].instance_weight->buffer().data();
+      const float* tsdf_weights = leaves[li].weight->buffer().data();
       const std::int32_t* segments = voxel_segment.data() + li * kLeafVoxels;
       for (int n = 0; n < kLeafVoxels; ++n) {
         if (segments[n] < 0) continue;
         const std::int32_t observed = instance_of_segment[segments[n]];
         if (observed == 0) continue;
+        const std::int32_t before = ids[n];
+        const float w = weighting == VoteWeight::kOne ? 1.0f : tsdf_weights[n];
         vote_once(ids[n], weights[n], observed, w, rule);
+        if (ids[n] != before) {
+          --local[before];
+          ++local[ids[n]];
+        }
       }
     }
   });
+  std::map<std::int32_t, std::int64_t> total;  // integer sums: independent of the split
+  for (const Changes& c : changes)
+    for (const auto& [id, delta] : c) total[id] += delta;
+  std::vector<std::pair<std::int32_t, std::int64_t>> out;
+  for (const auto& [id, delta] : total)
+    if (delta != 0 && id != 0) out.emplace_back(id, delta);
+  return out;
+}
+
+std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into) {
+  openvdb::tree::LeafManager<openvdb::Int32Tree> leaves(grids.instance->tree());
+  std::atomic<std::int64_t> relabelled{0};
+  leaves.foreach([&](openvdb::Int32Tree::LeafNodeType& leaf, std::size_t) {
+    std::int64_t here = 0;
+    std::int32_t* ids = leaf.buffer().data();
+    for (int n = 0; n < kLeafVoxels; ++n)
+      if (ids[n] == from) {
+        ids[n] = into;
+        ++here;
+      }
+    relabelled += here;
+  });
+  return relabelled;
+}
+
+std::vector<std::int64_t> count_instance_voxels(const MapGrids& grids) {
+  std::vector<std::int64_t> counts(1, 0);
+  for (auto it = grids.instance->tree().cbeginValueOn(); it; ++it) {
+    const std::int32_t id = *it;
+    if (id <= 0) continue;
+    if (static_cast<std::size_t>(id) >= counts.size()) counts.resize(id + 1, 0);
+    counts[id] += static_cast<std::int64_t>(it.getVoxelCount());
+  }
+  return counts;
 }
 
 }  // namespace pvdb

@@ -3,6 +3,7 @@
 // touches, and the per-voxel instance vote that follows association. Internal to the engine
 // (pulls in OpenVDB through grids/map_grids.h).
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -60,11 +61,25 @@ enum class VoteRule {
   kReleased,  // different id and W < w: id := new, W := w - W (the released code)
 };
 
+enum class VoteWeight {
+  kOne,   // w = 1 (the released code, through a bool cast)
+  kTsdf,  // w = the voxel's TSDF weight after this frame (eq. 1 of the paper as written)
+};
+
 // Pass 2: each visible voxel votes for instance_of_segment[its segment] (0 = no vote) with
 // weight w: same id -> W += w; different and W >= w -> W -= w; different and W < w -> flip.
-void vote_instances(const std::vector<LeafSet>& leaves,
-                    const std::vector<std::int32_t>& voxel_segment,
-                    const std::vector<std::int32_t>& instance_of_segment, float w, VoteRule rule);
+// Returns the change of each id's voxel count (sorted by id, no zero entries), exact for any
+// thread count.
+std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
+    const std::vector<LeafSet>& leaves, const std::vector<std::int32_t>& voxel_segment,
+    const std::vector<std::int32_t>& instance_of_segment, VoteWeight weighting, VoteRule rule);
+
+// Gives every voxel of instance `from` the id `into` (instance weights kept), in one parallel pass
+// over the instance grid's leaves. Returns the number of voxels relabelled.
+std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into);
+
+// Voxels per instance id over the whole map (index = id, size = max id + 1).
+std::vector<std::int64_t> count_instance_voxels(const MapGrids& grids);
 
 // The eq. 1 transition on one voxel's (id, W) pair.
 void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w, VoteRule rule);

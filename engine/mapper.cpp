@@ -60,6 +60,11 @@ nlohmann::json MapperOptions::to_json() const {
           {"greedy_iou", association.greedy_iou},
           {"min_likelihood", association.min_likelihood},
           {"outliers", association::to_string(outliers.filter)},
+          {"lap_birth_iou", association.lap.birth_iou},
+          {"lap_class_weight", association.lap.class_weight},
+          {"lap_containment", association.lap.containment},
+          {"merge_instances", merge_instances},
+          {"vote_weight", tsdf_vote_weight ? "tsdf" : "one"},
           {"label_band", label_band},
           {"min_segment_pixels", min_segment_pixels},
           {"class_threshold", class_threshold},
@@ -83,6 +88,40 @@ struct Mapper::Impl {
   Impl(const MapperOptions& o, MapGrids g, InstanceTable t)
       : options(o), grids(std::move(g)), instances(std::move(t)) {}
 };
+
+namespace {
+
+// Online merging: counts this frame's evidence, then merges every pair whose counts pass and
+// whose ids are both unmerged, of the same (winning) class; the id owning fewer voxels goes into
+// the other (equal: the higher id into the lower). Returns the number of merges.
+int merge_instances(Mapper::Impl& m, const association::Contingency& table,
+                    const std::vector<std::int32_t>& matched) {
+  const association::MergeOptions& options = m.options.merge;
+  const association::PairEvidence evidence = association::pair_evidence(table, matched, options);
+  for (const auto& [a, b] : evidence.together) m.instances.count_together(a, b);
+  for (const auto& [a, b] : evidence.apart) m.instances.count_apart_if_tracked(a, b);
+  int merges = 0;
+  for (bool again = true; again;) {
+    again = false;
+    for (const auto& [pair, counts] : m.instances.pair_counts()) {
+      if (!association::should_merge(counts.together, counts.apart, options)) continue;
+      const InstanceRecord* a = m.instances.find(pair.first);
+      const InstanceRecord* b = m.instances.find(pair.second);
+      if (a->merged_into != 0 || b->merged_into != 0) continue;
+      if (m.instances.class_of(a->id, 0.0) != m.instances.class_of(b->id, 0.0)) continue;
+      const bool b_absorbs = b->voxels > a->voxels;
+      const std::int32_t from = b_absorbs ? a->id : b->id, into = b_absorbs ? b->id : a->id;
+      relabel_instance(m.grids, from, into);
+      m.instances.merge(from, into);  // invalidates the pair iteration
+      ++merges;
+      again = true;
+      break;
+    }
+  }
+  return merges;
+}
+
+}  // namespace
 
 Mapper::Mapper(const MapperOptions& options) : impl_(std::make_unique<Impl>(options)) {
   if (!(options.voxel_size > 0) || !std::isfinite(options.voxel_size))
@@ -132,6 +171,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   cv::Mat segment_index;
   LabelPass labels;
   std::vector<int> pixels;
+  double min_pixels = 0;  // --min-segment-pixels on the integration grid
   if (seg) {
     if (seg->segment_index.type() != CV_32S || seg->segment_index.size() != in.depth.size())
       throw std::invalid_argument("segmentation is not on the depth grid");
@@ -139,6 +179,8 @@ FrameStats Mapper::integrate(const FrameInput& in) {
     if (segment_index.data == seg->segment_index.data) segment_index = segment_index.clone();
     const int n = static_cast<int>(seg->segments.size());
     pixels.assign(n, 0);
+    min_pixels = o.min_segment_pixels * frame.k.width * frame.k.height /
+                 (static_cast<double>(in.intrinsics.width) * in.intrinsics.height);
     for (int v = 0; v < segment_index.rows; ++v) {
       int* row = segment_index.ptr<int>(v);
       const float* d = frame.depth.ptr<float>(v);
@@ -151,7 +193,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
     labels.detection_of_segment.assign(n, -1);
     for (int s = 0; s < n; ++s) {
       if (!seg->segments[s].is_thing) continue;
-      if (pixels[s] < o.min_segment_pixels) continue;
+      if (pixels[s] < min_pixels) continue;
       labels.detection_of_segment[s] = labels.num_detections++;
     }
     labels.is_thing_instance = &m.instances.thing_flags();
@@ -182,8 +224,14 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   t0 = std::chrono::steady_clock::now();
   stats.outlier_voxels = filter_detection_outliers(leaves, pass1.voxel_segment, labels.detection_of_segment,
                                                    pass1.contingency, o.outliers, o.voxel_size);
+  association::MapEvidence evidence;
+  for (std::size_t s = 0; s < seg->segments.size(); ++s)
+    if (labels.detection_of_segment[s] >= 0)
+      evidence.detection_category.push_back(seg->segments[s].category_id);
+  for (std::int32_t id : pass1.contingency.targets)
+    evidence.target_votes.push_back(m.instances.find(id)->class_votes);
   const association::AssociationResult matched =
-      association::associate(pass1.contingency, o.association);
+      association::associate(pass1.contingency, o.association, &evidence);
   std::vector<std::int32_t> instance_of_segment(seg->segments.size(), 0);
   for (std::size_t s = 0; s < seg->segments.size(); ++s) {
     const Segment& segment = seg->segments[s];
@@ -197,7 +245,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
         ++stats.new_instances;
       }
       instance_of_segment[s] = id;
-    } else if (pixels[s] >= o.min_segment_pixels) {
+    } else if (pixels[s] >= min_pixels) {
       instance_of_segment[s] = m.instances.stuff_id(segment.category_id, in.frame_number);
       ++stats.stuff_segments;
     }
@@ -212,8 +260,12 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   stats.associate_ms = ms_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  vote_instances(leaves, pass1.voxel_segment, instance_of_segment, 1.0f,
-                 o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
+  const auto changes = vote_instances(leaves, pass1.voxel_segment, instance_of_segment,
+                                      o.tsdf_vote_weight ? VoteWeight::kTsdf : VoteWeight::kOne,
+                                      o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
+  for (const auto& [id, delta] : changes) m.instances.add_voxels(id, delta);
+  if (o.merge_instances)
+    stats.merges = merge_instances(m, pass1.contingency, matched.instance_for_detection);
   stats.vote_ms = ms_since(t0);
   stats.band_leaves -= m.grids.prune_unobserved(created);
   return stats;
@@ -232,12 +284,7 @@ Mesh Mapper::mesh(MeshColor color) const {
 }
 
 nlohmann::json Mapper::instances_json() const {
-  std::vector<std::int64_t> counts(impl_->instances.size() + 1, 0);
-  for (auto it = impl_->grids.instance->tree().cbeginValueOn(); it; ++it) {
-    const std::int32_t id = *it;
-    if (id > 0 && static_cast<std::size_t>(id) < counts.size()) counts[id] += it.getVoxelCount();
-  }
-  return impl_->instances.to_json(impl_->options.class_threshold, counts);
+  return impl_->instances.to_json(impl_->options.class_threshold, true);
 }
 
 void Mapper::save(const std::filesystem::path& path) const {
@@ -268,6 +315,7 @@ Mapper Mapper::load(const std::filesystem::path& path) {
   InstanceTable instances = table.contains("instances")
                                 ? InstanceTable::from_json(table, path.string())
                                 : InstanceTable();
+  instances.set_voxel_counts(count_instance_voxels(file.grids));
   return Mapper(std::make_unique<Impl>(o, std::move(file.grids), std::move(instances)));
 }
 
@@ -287,6 +335,7 @@ Mapper Mapper::resume(const std::filesystem::path& path, const MapperOptions& op
   Mapper mapper(options);
   mapper.impl_->grids = std::move(file.grids);
   mapper.impl_->instances = InstanceTable::from_json(table, path.string());
+  mapper.impl_->instances.set_voxel_counts(count_instance_voxels(mapper.impl_->grids));
   return mapper;
 }
 

@@ -10,6 +10,7 @@
 #include <nlohmann/json_fwd.hpp>
 #include <opencv2/core.hpp>
 
+#include "association/merge_evidence.h"
 #include "association/outliers.h"
 #include "association/policy.h"
 #include "engine/instance_table.h"
@@ -32,9 +33,13 @@ struct MapperOptions {
   double label_band = 0.0;  // |sdf| (metres) within which a voxel takes the pixel's label; 0 = truncation
   association::AssociationOptions association;
   association::OutlierOptions outliers;  // of detection voxels, before association
-  int min_segment_pixels = 25;   // on the (scaled) integration grid
+  // Online merging of map instances that detections keep covering together (same class).
+  bool merge_instances = true;
+  association::MergeOptions merge;
+  int min_segment_pixels = 25;   // full-resolution pixels (counted as pixels x scale^2 after scaling)
   double class_threshold = 0.45; // eq. 2's theta
   bool released_vote = false;    // eq. 1 flip sets W := w - W (released code) instead of w
+  bool tsdf_vote_weight = false; // eq. 1's w is the voxel's TSDF weight (else 1, as released)
   bool scores_as_votes = true;   // class votes add the segment score (1 when absent)
 
   double effective_truncation() const { return truncation > 0 ? truncation : 3 * voxel_size; }
@@ -53,7 +58,7 @@ struct FrameInput {
 struct FrameStats {
   double preprocess_ms = 0, band_ms = 0, integrate_ms = 0, associate_ms = 0, vote_ms = 0;
   std::size_t band_leaves = 0, valid_pixels = 0;
-  int detections = 0, targets = 0, matches = 0, new_instances = 0, stuff_segments = 0;
+  int detections = 0, targets = 0, matches = 0, new_instances = 0, stuff_segments = 0, merges = 0;
   std::size_t outlier_voxels = 0;
 };
 
@@ -82,7 +87,8 @@ class Mapper {
 
   const MapperOptions& options() const;
   const InstanceTable& instances() const;
-  // instances.json content: the table with per-instance voxel counts.
+  // instances.json content: the table with per-instance voxel counts; ids that own no voxels and
+  // were not merged into another are left out.
   nlohmann::json instances_json() const;
 
   std::size_t leaf_count() const;

@@ -37,6 +37,7 @@ Contingency contested_table() {
 
 AssociationOptions with_rule(ThresholdRule rule, double value = 0.0, double multiplier = 1.0) {
   AssociationOptions o;
+  o.method = Method::kHungarian;
   o.rule = rule;
   o.value = value;
   o.multiplier = multiplier;
@@ -56,7 +57,7 @@ TEST_CASE("threshold rules on hand values", "[policy]") {
 }
 
 TEST_CASE("Hungarian with the paper rule on a clear table", "[policy]") {
-  const AssociationResult r = associate(clear_table(), AssociationOptions{});
+  const AssociationResult r = associate(clear_table(), with_rule(ThresholdRule::kPaper));
   CHECK(r.instance_for_detection == Ids{7, 9});
   CHECK(r.likelihood[0] == Approx(0.5));
   CHECK(r.likelihood[1] == Approx(0.5));
@@ -135,7 +136,7 @@ TEST_CASE("equal candidates reach the paper threshold", "[policy]") {
   t.joint = {1, 1, 1};
   t.detection_size = {3};
   t.target_size = {1, 1, 1};
-  const auto r = associate(t, AssociationOptions{});
+  const auto r = associate(t, with_rule(ThresholdRule::kPaper));
   CHECK(r.instance_for_detection == Ids{2});
   CHECK(r.threshold[0] == Approx(1.0 / 3.0));
 }
@@ -144,14 +145,14 @@ TEST_CASE("empty frames and empty maps", "[policy]") {
   Contingency no_targets;
   no_targets.num_detections = 2;
   no_targets.detection_size = {4, 5};
-  const auto r = associate(no_targets, AssociationOptions{});
+  const auto r = associate(no_targets, with_rule(ThresholdRule::kPaper));
   CHECK(r.instance_for_detection == Ids{0, 0});
   CHECK(r.new_instances == 2);
 
   Contingency no_detections;
   no_detections.targets = {1, 2};
   no_detections.target_size = {3, 3};
-  const auto e = associate(no_detections, AssociationOptions{});
+  const auto e = associate(no_detections, with_rule(ThresholdRule::kPaper));
   CHECK(e.instance_for_detection.empty());
   CHECK(e.matches == 0);
   CHECK(e.new_instances == 0);
@@ -174,7 +175,7 @@ TEST_CASE("Hungarian on Bhattacharyya likelihoods", "[policy]") {
   t.target_size = {16, 16};
   t.detection_moments = {moments(1.0), moments(0.0)};
   t.target_moments = {moments(0.0), moments(1.0)};
-  AssociationOptions o;
+  AssociationOptions o = with_rule(ThresholdRule::kPaper);
   o.likelihood = Likelihood::kBhattacharyya;
   o.covariance_regulariser = voxel_variance(0.05);
   const auto r = associate(t, o);
@@ -189,6 +190,8 @@ TEST_CASE("Hungarian on Bhattacharyya likelihoods", "[policy]") {
 TEST_CASE("CLI parsers", "[policy]") {
   CHECK(parse_method("hungarian") == Method::kHungarian);
   CHECK(parse_method("greedy") == Method::kGreedy);
+  CHECK(parse_method("lap") == Method::kLap);
+  CHECK(parse_threshold("detections").rule == ThresholdRule::kDetections);
   CHECK(parse_likelihood("iou") == Likelihood::kIoU);
   CHECK(parse_likelihood("bhattacharyya") == Likelihood::kBhattacharyya);
   CHECK(parse_threshold("paper").rule == ThresholdRule::kPaper);
@@ -198,7 +201,7 @@ TEST_CASE("CLI parsers", "[policy]") {
   CHECK(fixed.value == Approx(0.3));
   CHECK(parse_threshold("1").value == 1.0);
 
-  for (const char* bad : {"", "Hungarian", "lap", "greedy "})
+  for (const char* bad : {"", "Hungarian", "LAP", "greedy "})
     CHECK_THROWS_AS(parse_method(bad), std::invalid_argument);
   for (const char* bad : {"", "IoU", "bh", "mahalanobis"})
     CHECK_THROWS_AS(parse_likelihood(bad), std::invalid_argument);

@@ -433,13 +433,16 @@ TEST_CASE("greedy gives a detection lying wholly on an instance a new id; Hungar
   CHECK(g.instances().find(2)->class_votes == std::map<int, double>{{kSofa, 3.0}});
 
   association::AssociationOptions released;
+  released.method = association::Method::kHungarian;
   released.rule = association::ThresholdRule::kReleased;
   Mapper h = run_bleeding_segmenter(released);
   REQUIRE(h.instances().size() == 2);
   CHECK(h.instances().find(1)->class_votes == std::map<int, double>{{kChair, 4.0}});  // D2 -> A
   CHECK(h.instances().find(2)->class_votes == std::map<int, double>{{kSofa, 3.0}, {kTable, 1.0}});
 
-  Mapper p = run_bleeding_segmenter(association::AssociationOptions{});  // paper threshold
+  association::AssociationOptions paper;
+  paper.method = association::Method::kHungarian;
+  Mapper p = run_bleeding_segmenter(paper);  // paper threshold
   REQUIRE(p.instances().size() == 3);
   CHECK(p.instances().find(1)->class_votes == std::map<int, double>{{kChair, 4.0}});  // D2 -> A
   CHECK(p.instances().find(3)->class_votes == std::map<int, double>{{kTable, 1.0}});  // D1 new
@@ -453,6 +456,7 @@ TEST_CASE("a detection overlapping two instances equally: matched at the paper's
                                      {Primitive::kBox, {0.05, -0.3, 1.5}, {0.5, 0.3, 1.7}, 2}};
   auto run = [&](association::ThresholdRule rule, double value) {
     MapperOptions o = panoptic_options();
+    o.association.method = association::Method::kHungarian;
     o.association.rule = rule;
     o.association.value = value;
     Mapper mapper(o);

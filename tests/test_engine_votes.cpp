@@ -220,11 +220,12 @@ TEST_CASE("instance table JSON round trip keeps votes, frames and stuff ids", "[
   t.vote(chair, kChair, 0.75, 0);
   t.vote(chair, kSofa, 0.5, 3);
   t.vote(wall, kWall, 1.0, 2);
-  const nlohmann::json j = t.to_json(0.45, {0, 120, 7, 33});
+  t.set_voxel_counts({0, 120, 7, 33});
+  const nlohmann::json j = t.to_json(0.45);
   CHECK(j["instances"][1]["class"] == kChair);  // 0.75 / 1.25 = 0.6
   CHECK(j["instances"][1]["voxels"] == 7);
   InstanceTable back = InstanceTable::from_json(nlohmann::json::parse(j.dump()), "instances.json");
-  CHECK(back.to_json(0.45, {0, 120, 7, 33}) == j);
+  CHECK(back.to_json(0.45) == j);
   REQUIRE(back.size() == 3);
   CHECK(back.find(chair)->class_votes == std::map<int, double>{{kChair, 0.75}, {kSofa, 0.5}});
   CHECK(back.find(chair)->first_frame == 0);

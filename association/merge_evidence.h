@@ -1,0 +1,40 @@
+#pragma once
+// One frame's evidence that two map instances are parts of one object, for online merging.
+// Pure functions of a frame's Contingency and its association; the engine keeps the counts.
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "association/contingency.h"
+
+namespace pvdb::association {
+
+struct MergeOptions {
+  double coverage = 0.5;      // a target is "inside" a detection when C >= coverage * M'_t
+  double union_margin = 0.1;  // the union's IoU' must beat the best part's by this much
+  std::int64_t min_voxels = 10;  // targets with fewer visible labelled voxels give no evidence
+  int min_together = 3;          // frames with one detection covering both, at least
+  double apart_ratio = 3.0;      // together must reach apart_ratio x the frames seen apart
+};
+
+using IdPair = std::pair<std::int32_t, std::int32_t>;  // first < second
+
+struct PairEvidence {
+  // Pairs of targets that one detection covers (each mostly inside it), and whose union explains
+  // the detection better than either part by union_margin in IoU' (sorted, distinct).
+  std::vector<IdPair> together;
+  // Pairs of targets matched to two different detections of this frame (sorted, distinct).
+  std::vector<IdPair> apart;
+};
+
+// O(D * T + matched^2). instance_for_detection: the association's id per detection (0 = new).
+// Uses N'_d, M'_t when measured, else N_d, M_t. Throws std::invalid_argument when check(table)
+// fails or instance_for_detection is not of size D.
+PairEvidence pair_evidence(const Contingency& table,
+                           const std::vector<std::int32_t>& instance_for_detection,
+                           const MergeOptions& options);
+
+// The merge decision on a pair's counts.
+bool should_merge(int together, int apart, const MergeOptions& options);
+
+}  // namespace pvdb::association
