@@ -30,7 +30,10 @@ Matrix lap_scores(const Contingency& table, const LapOptions& options,
   check(table);
   const int rows = table.num_detections, cols = static_cast<int>(table.targets.size());
   if (evidence && (evidence->detection_category.size() != static_cast<std::size_t>(rows) ||
-                   evidence->target_votes.size() != static_cast<std::size_t>(cols)))
+                   evidence->target_votes.size() != static_cast<std::size_t>(cols) ||
+                   (!evidence->target_whole_frames.empty() &&
+                    evidence->target_whole_frames.size() != static_cast<std::size_t>(cols)) ||
+                   evidence->target_whole_frames.size() != evidence->target_parted_frames.size()))
     throw std::invalid_argument("map evidence is not of sizes D and T");
   const bool mapped = !table.detection_mapped.empty();
   const std::vector<std::int64_t>& n = mapped ? table.detection_mapped : table.detection_size;
@@ -75,10 +78,14 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
     result.likelihood[d] = result.score[d] = s(d, pick[d]);
     if (gain[static_cast<std::size_t>(d) * cols + pick[d]] > 0) column[d] = pick[d];
   }
-  // Step 3: parts of an object another detection of the same category matched.
+  // Step 3: parts of a target another detection of the same category matched.
   const std::vector<std::int64_t>& n =
       table.detection_mapped.empty() ? table.detection_size : table.detection_mapped;
+  auto history = [](const std::vector<int>& frames, int t) {
+    return frames.empty() ? 0 : frames[t];
+  };
   const std::vector<int> matched = column;
+  std::vector<char> parted(cols, 0);
   for (int d = 0; d < rows; ++d) {
     if (matched[d] >= 0 || n[d] == 0) continue;
     int best = -1;
@@ -88,12 +95,22 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
     for (int other = 0; other < rows; ++other) {
       const bool same_category =
           !evidence || evidence->detection_category[other] == evidence->detection_category[d];
-      if (other != d && matched[other] == best && same_category) {
+      if (other == d || matched[other] != best || !same_category) continue;
+      parted[best] = 1;
+      const bool seen_whole =
+          evidence && history(evidence->target_whole_frames, best) >
+                          history(evidence->target_parted_frames, best);
+      if (seen_whole) {
         column[d] = best;
         result.likelihood[d] = result.score[d] = s(d, best);
-        break;
       }
+      break;
     }
+  }
+  for (int t = 0; t < cols; ++t) {
+    const bool is_matched = std::find(matched.begin(), matched.end(), t) != matched.end();
+    if (parted[t]) result.parted_targets.push_back(table.targets[t]);
+    else if (is_matched) result.whole_targets.push_back(table.targets[t]);
   }
   for (int d = 0; d < rows; ++d)
     if (column[d] >= 0) result.instance_for_detection[d] = table.targets[column[d]];

@@ -28,8 +28,11 @@
 //      it is solved as the rectangular LAP on gains max(0, s - birth_iou), a zero gain reading as
 //      "new instance": a detection whose best pair is taken falls back to its second best.
 //   3. An unmatched detection with at least `containment` of its N'_d voxels in one target that
-//      another detection of the same category matched this frame joins that target (the 2D
-//      segmenter split one object; a one-to-one LAP alone would start a duplicate).
+//      another detection of the same category matched this frame is a part of that target: the
+//      2D segmenter split one object, or the map holds two objects under one id. History tells
+//      them apart: it joins the target when the target was seen whole (matched with no such
+//      part) in more frames than in parts; otherwise it starts a new instance, whose votes let
+//      the map separate the two. The frame's whole and parted targets are reported back.
 #include <cstdint>
 #include <map>
 #include <string>
@@ -62,6 +65,8 @@ struct LapOptions {
 struct MapEvidence {
   std::vector<int> detection_category;
   std::vector<std::map<int, double>> target_votes;
+  // Frames each target was matched whole, and in parts (step 3); empty = no history (0, 0).
+  std::vector<int> target_whole_frames, target_parted_frames;
 };
 
 struct AssociationOptions {
@@ -86,6 +91,8 @@ struct AssociationResult {
   std::vector<double> threshold;   // what score had to reach (Hungarian: >=, greedy: >)
   int matches = 0;                 // detections given an existing id
   int new_instances = 0;           // detections needing a new id
+  // kLap: targets matched whole this frame, and targets with a part (step 3), sorted.
+  std::vector<std::int32_t> whole_targets, parted_targets;
 };
 
 // threshold(d) * multiplier of the Hungarian policy, for a detection with `candidates` candidate

@@ -39,6 +39,11 @@ void InstanceTable::add_voxels(std::int32_t id, std::int64_t delta) {
   if (id > 0 && id <= static_cast<std::int32_t>(records_.size())) records_[id - 1].voxels += delta;
 }
 
+void InstanceTable::count_seen(std::int32_t id, bool whole) {
+  InstanceRecord& r = records_.at(id - 1);
+  ++(whole ? r.whole_frames : r.parted_frames);
+}
+
 void InstanceTable::set_voxel_counts(const std::vector<std::int64_t>& counts) {
   for (InstanceRecord& r : records_)
     r.voxels = static_cast<std::size_t>(r.id) < counts.size() ? counts[r.id] : 0;
@@ -46,10 +51,7 @@ void InstanceTable::set_voxel_counts(const std::vector<std::int64_t>& counts) {
 
 void InstanceTable::count_together(std::int32_t a, std::int32_t b) { ++pairs_[{a, b}].together; }
 
-void InstanceTable::count_apart_if_tracked(std::int32_t a, std::int32_t b) {
-  const auto it = pairs_.find({a, b});
-  if (it != pairs_.end()) ++it->second.apart;
-}
+void InstanceTable::count_apart(std::int32_t a, std::int32_t b) { ++pairs_[{a, b}].apart; }
 
 void InstanceTable::merge(std::int32_t from, std::int32_t into) {
   InstanceRecord& f = records_.at(from - 1);
@@ -58,6 +60,8 @@ void InstanceTable::merge(std::int32_t from, std::int32_t into) {
   f.class_votes.clear();
   t.voxels += f.voxels;
   f.voxels = 0;
+  t.whole_frames += f.whole_frames;
+  t.parted_frames += f.parted_frames;
   t.first_frame = std::min(t.first_frame, f.first_frame);
   t.last_frame = std::max(t.last_frame, f.last_frame);
   f.merged_into = into;
@@ -112,7 +116,9 @@ nlohmann::json InstanceTable::to_json(double threshold, bool owners_only) const 
                            {"class_votes", votes},
                            {"first_frame", r.first_frame},
                            {"last_frame", r.last_frame},
-                           {"voxels", r.voxels}};
+                           {"voxels", r.voxels},
+                           {"whole_frames", r.whole_frames},
+                           {"parted_frames", r.parted_frames}};
     if (r.merged_into != 0) item["merged_into"] = r.merged_into;
     list.push_back(item);
   }
@@ -137,6 +143,8 @@ InstanceTable InstanceTable::from_json(const nlohmann::json& j, const std::strin
         r.class_votes[std::stoi(category)] = v.get<double>();
       r.voxels = item.value("voxels", std::int64_t{0});
       r.merged_into = item.value("merged_into", std::int32_t{0});
+      r.whole_frames = item.value("whole_frames", 0);
+      r.parted_frames = item.value("parted_frames", 0);
       if (r.merged_into < 0 || r.merged_into == id ||
           r.merged_into > static_cast<std::int32_t>(j.at("instances").size()))
         throw InputError(source, "instance " + std::to_string(id) + " merged into an invalid id");

@@ -18,6 +18,7 @@ struct InstanceRecord {
   int first_frame = -1, last_frame = -1;
   std::int64_t voxels = 0;        // map voxels holding this id (kept up to date by the Mapper)
   std::int32_t merged_into = 0;   // the id that absorbed this one (0 = not merged)
+  int whole_frames = 0, parted_frames = 0;  // frames matched whole / with a part (gated LAP)
 };
 
 // Per pair of thing ids: frames where one detection covered both, and where two held them.
@@ -33,6 +34,8 @@ class InstanceTable {
   std::int32_t stuff_id(int category, int frame);
   // Adds `votes` for `category` to instance `id` and marks it seen in `frame`.
   void vote(std::int32_t id, int category, double votes, int frame);
+  // Counts one frame in which `id` was matched whole (or with a part).
+  void count_seen(std::int32_t id, bool whole);
   // Adds `delta` to the voxel count of `id` (ids outside the table are ignored).
   void add_voxels(std::int32_t id, std::int64_t delta);
   // Replaces every voxel count: counts[id] (missing entries = 0).
@@ -40,7 +43,7 @@ class InstanceTable {
 
   // Merge evidence between thing ids (first < second), kept across frames and checkpoints.
   void count_together(std::int32_t a, std::int32_t b);
-  void count_apart_if_tracked(std::int32_t a, std::int32_t b);  // only pairs seen together
+  void count_apart(std::int32_t a, std::int32_t b);
   const std::map<std::pair<std::int32_t, std::int32_t>, PairCounts>& pair_counts() const {
     return pairs_;
   }

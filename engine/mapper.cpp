@@ -99,7 +99,7 @@ int merge_instances(Mapper::Impl& m, const association::Contingency& table,
   const association::MergeOptions& options = m.options.merge;
   const association::PairEvidence evidence = association::pair_evidence(table, matched, options);
   for (const auto& [a, b] : evidence.together) m.instances.count_together(a, b);
-  for (const auto& [a, b] : evidence.apart) m.instances.count_apart_if_tracked(a, b);
+  for (const auto& [a, b] : evidence.apart) m.instances.count_apart(a, b);
   int merges = 0;
   for (bool again = true; again;) {
     again = false;
@@ -228,10 +228,16 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   for (std::size_t s = 0; s < seg->segments.size(); ++s)
     if (labels.detection_of_segment[s] >= 0)
       evidence.detection_category.push_back(seg->segments[s].category_id);
-  for (std::int32_t id : pass1.contingency.targets)
-    evidence.target_votes.push_back(m.instances.find(id)->class_votes);
+  for (std::int32_t id : pass1.contingency.targets) {
+    const InstanceRecord* r = m.instances.find(id);
+    evidence.target_votes.push_back(r->class_votes);
+    evidence.target_whole_frames.push_back(r->whole_frames);
+    evidence.target_parted_frames.push_back(r->parted_frames);
+  }
   const association::AssociationResult matched =
       association::associate(pass1.contingency, o.association, &evidence);
+  for (std::int32_t id : matched.whole_targets) m.instances.count_seen(id, true);
+  for (std::int32_t id : matched.parted_targets) m.instances.count_seen(id, false);
   std::vector<std::int32_t> instance_of_segment(seg->segments.size(), 0);
   for (std::size_t s = 0; s < seg->segments.size(); ++s) {
     const Segment& segment = seg->segments[s];
