@@ -1,5 +1,6 @@
 // `panopticvdb evaluate`: 3D panoptic quality of a reconstruction on ScanNet ground truth.
 #include <algorithm>
+#include <limits>
 #include <cctype>
 #include <fstream>
 #include <iostream>
@@ -29,7 +30,7 @@ struct EvaluateOptions {
   std::string label_map;
   std::string prediction;
   std::string protocol = "default";
-  double max_distance = 0.10;
+  double max_distance = 0.0;  // 0: the protocol's own (default 0.10 m, tut none)
   std::string json;
   std::string colored_gt;
   std::string export_gt;
@@ -109,6 +110,12 @@ void run_evaluate(const EvaluateOptions& o) {
   const auto protocol =
       o.protocol == "tut" ? evaluation::Protocol::kTut : evaluation::Protocol::kDefault;
 
+  // The paper's evaluator transfers labels with no distance limit; ours cuts at 0.10 m.
+  const bool limited = o.max_distance > 0 || protocol == evaluation::Protocol::kDefault;
+  const double max_distance = o.max_distance > 0 ? o.max_distance : limited ? 0.10 : 0.0;
+  const std::string limit_text =
+      limited ? std::to_string(max_distance).substr(0, 4) + " m" : "none (tut protocol, as the paper)";
+
   evaluation::PanopticCounts total;
   for (const std::string& scene : scenes) {
     const ScanNetScene gt = read_scannet_gt(o.gt_dir, scene, table);
@@ -119,7 +126,8 @@ void run_evaluate(const EvaluateOptions& o) {
     const evaluation::LabelledPoints prediction =
         read_prediction(per_scene("--prediction", o.prediction, scene, scenes.size()));
     const evaluation::Transfer transfer = evaluation::transfer_labels(
-        prediction, gt.mesh.vertices, static_cast<float>(o.max_distance));
+        prediction, gt.mesh.vertices,
+        limited ? static_cast<float>(max_distance) : std::numeric_limits<float>::infinity());
     if (!o.colored_gt.empty()) {
       write_ply(per_scene("--colored-gt", o.colored_gt, scene, scenes.size()),
                 evaluation::colored_by_labels(gt.mesh, transfer.labels));
@@ -128,17 +136,19 @@ void run_evaluate(const EvaluateOptions& o) {
                                                             transfer.labels, categories, protocol));
     std::cerr << scene << ": " << gt.mesh.vertices.size() << " GT vertices, "
               << prediction.positions.size() << " predicted points, "
-              << transfer.beyond_max_distance << " GT vertices beyond " << o.max_distance << " m\n";
+              << transfer.beyond_max_distance << " GT vertices beyond the distance limit ("
+              << limit_text << ")\n";
   }
   if (o.prediction.empty()) return;
 
   const evaluation::PanopticSummary summary = evaluation::summarize(total, categories, protocol);
   std::cout << "Panoptic quality (" << o.protocol << " protocol, " << scenes.size()
-            << (scenes.size() == 1 ? " scene" : " scenes") << ", percent)\n\n"
+            << (scenes.size() == 1 ? " scene" : " scenes") << ", distance limit " << limit_text
+            << ", percent)\n\n"
             << evaluation::report_markdown(summary);
   if (!o.json.empty()) {
     nlohmann::json report = evaluation::report_json(summary, scenes);
-    report["max_distance"] = o.max_distance;
+    report["max_distance"] = limited ? nlohmann::json(max_distance) : nlohmann::json(nullptr);
     write_text_atomically(o.json, report.dump(2) + "\n");
   }
 }
@@ -169,8 +179,9 @@ void add_evaluate_command(CLI::App& app) {
       ->check(CLI::IsMember({"default", "tut"}))
       ->capture_default_str();
   cmd->add_option("--max-distance", options->max_distance,
-                  "GT vertices farther than this from the prediction stay unlabelled (metres)")
-      ->check(CLI::PositiveNumber)
+                  "GT vertices farther than this from the prediction stay unlabelled (metres; "
+                  "default 0.10, and no limit under --protocol tut, as the paper's evaluator)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd->add_option("--json", options->json, "write the report as JSON here");
   cmd->add_option("--colored-gt", options->colored_gt,

@@ -123,5 +123,27 @@ TEST_CASE("simulated room: the ground truth evaluated against itself scores 100"
     CHECK(pq[part]["PQ"].get<double>() == Approx(100.0).margin(1e-9));
     CHECK(pq[part]["RQ"].get<double>() == Approx(100.0).margin(1e-9));
   }
+  CHECK(pq["max_distance"] == 0.1);
+
+  // The paper's evaluator has no distance limit: a copy moved 10 m away labels every GT vertex
+  // under --protocol tut, none by default.
+  pvdb::Mesh far = pvdb::read_ply(dir / "gt.ply");
+  for (auto& v : far.vertices) v.x() += 10.0f;
+  pvdb::write_ply(dir / "far.ply", far);
+  const fs::path tut_log = dir / "tut.txt", default_log = dir / "default.txt";
+  require_cli(evaluate + " --prediction " + q(dir / "far.ply") + " --protocol tut --json " +
+                  q(dir / "tut.json"),
+              tut_log);
+  require_cli(evaluate + " --prediction " + q(dir / "far.ply") + " --json " + q(dir / "far.json"),
+              default_log);
+  CHECK(read_json(dir / "tut.json")["max_distance"].is_null());
+  CHECK(read_text(tut_log).find(": " + std::to_string(far.vertices.size()) +
+                                " GT vertices, " + std::to_string(far.vertices.size()) +
+                                " predicted points, 0 GT vertices beyond the distance limit "
+                                "(none") != std::string::npos);
+  CHECK(read_text(default_log).find(std::to_string(far.vertices.size()) +
+                                    " GT vertices beyond the distance limit (0.10 m)") !=
+        std::string::npos);
+  CHECK(read_json(dir / "far.json")["all"]["PQ"].get<double>() == 0.0);
   fs::remove_all(dir);
 }

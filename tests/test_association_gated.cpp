@@ -1,0 +1,197 @@
+// The gated LAP (Method::kLap) on hand-made contingency tables: birth inside the optimisation
+// against the paper's threshold after it, IoU over what the map knows, class agreement, parts of
+// split detections, and the one-frame merge evidence.
+#include <catch2/catch.hpp>
+
+#include "association/merge_evidence.h"
+#include "association/policy.h"
+
+using namespace pvdb::association;
+using Ids = std::vector<std::int32_t>;
+
+namespace {
+
+AssociationOptions lap() {
+  AssociationOptions o;
+  o.method = Method::kLap;
+  o.lap.birth_iou = 0.15;
+  return o;
+}
+
+AssociationOptions paper() {
+  AssociationOptions o;
+  o.method = Method::kHungarian;
+  return o;
+}
+
+// Targets 10 and 20 (10 visible voxels each). d0 (10 voxels): 6 on t10, 4 on t20;
+// d1 (3 voxels): 2 on t10. IoU: d0-t10 = 6/14 = 0.4286, d0-t20 = 4/16 = 0.25,
+// d1-t10 = 2/11 = 0.1818. Raw sums: d0-t20 + d1-t10 = 0.4318 > d0-t10 = 0.4286.
+Contingency contested() {
+  Contingency t;
+  t.num_detections = 2;
+  t.targets = {10, 20};
+  t.joint = {6, 4, 2, 0};
+  t.detection_size = {10, 3};
+  t.target_size = {10, 10};
+  return t;
+}
+
+}  // namespace
+
+TEST_CASE("the gated LAP keeps a detection's best pair where thresholding after the LAP loses it",
+          "[lap]") {
+  // Paper: P rows d0 (0.632, 0.368), d1 (1, 0); the LAP takes d0-t20 + d1-t10 (1.368), then
+  // rejects d0-t20 (0.368 < 1/2) and keeps the sliver d1-t10 (1 >= 1/1).
+  const AssociationResult p = associate(contested(), paper());
+  CHECK(p.instance_for_detection == Ids{0, 10});
+  // Raw-IoU floor after the LAP: the same pairing, then both rejected.
+  AssociationOptions floor = paper();
+  floor.min_likelihood = 0.25;
+  CHECK(associate(contested(), floor).instance_for_detection == Ids{0, 0});
+  // Gated: gains d0-t10 0.2786, d0-t20 0.1, d1-t10 0.0318; d0-t10 alone (0.2786) beats the
+  // pairing (0.1318): d0 keeps t10, the sliver d1 starts a new instance.
+  const AssociationResult g = associate(contested(), lap());
+  CHECK(g.instance_for_detection == Ids{10, 0});
+  CHECK(g.likelihood[0] == Approx(6.0 / 14.0));
+  CHECK(g.threshold[0] == 0.15);
+  CHECK(g.matches == 1);
+  CHECK(g.new_instances == 1);
+}
+
+TEST_CASE("a rejected best pair falls back to the detection's second best target", "[lap]") {
+  // IoU: d0-t1 = 5/17 = 0.294, d0-t2 = 3/12 = 0.25, d1-t1 = 6/14 = 0.4286. Gated gains
+  // 0.144, 0.1, 0.279: d1-t1 + d0-t2 (0.379) beats d0-t1 alone (0.144), so d0 takes its second
+  // best. The paper's LAP pairs the same, then rejects d0-t2 after the fact (P = 0.46 < 1/2).
+  Contingency t;
+  t.num_detections = 2;
+  t.targets = {1, 2};
+  t.joint = {5, 3, 6, 0};
+  t.detection_size = {10, 8};
+  t.target_size = {12, 5};
+  const AssociationResult g = associate(t, lap());
+  CHECK(g.instance_for_detection == Ids{2, 1});
+  const AssociationResult p = associate(t, paper());
+  CHECK(p.instance_for_detection[1] == 1);
+  CHECK(p.instance_for_detection[0] == 0);
+}
+
+TEST_CASE("a lone sliver of overlap starts a new instance under the gate, matches under 1/n",
+          "[lap]") {
+  Contingency t;
+  t.num_detections = 1;
+  t.targets = {4};
+  t.joint = {3};
+  t.detection_size = {40};
+  t.target_size = {30};  // IoU 3 / 67
+  CHECK(associate(t, paper()).instance_for_detection == Ids{4});
+  CHECK(associate(t, lap()).instance_for_detection == Ids{0});
+}
+
+TEST_CASE("the union counts only voxels the map has labelled, and pixels that are labelled",
+          "[lap]") {
+  // A detection of 100 voxels, 40 of them new to the map; 30 of the 60 mapped lie on target 7,
+  // which has 50 visible voxels, 20 of them at void pixels.
+  Contingency t;
+  t.num_detections = 1;
+  t.targets = {7};
+  t.joint = {30};
+  t.detection_size = {100};
+  t.target_size = {50};
+  CHECK(lap_scores(t, lap().lap, nullptr)(0, 0) == Approx(30.0 / 120.0));
+  t.detection_mapped = {60};
+  t.target_labelled = {30};
+  CHECK(lap_scores(t, lap().lap, nullptr)(0, 0) == Approx(30.0 / 60.0));
+  t.target_labelled = {31};  // more than C: fine; fewer than C is inconsistent
+  CHECK_NOTHROW(check(t));
+  t.target_labelled = {29};
+  CHECK_THROWS_AS(check(t), std::invalid_argument);
+}
+
+TEST_CASE("class agreement: an established instance of another class needs more overlap",
+          "[lap]") {
+  // d0 (a table) overlaps chair instance 1 (IoU 0.3) and table instance 2 (IoU 0.25).
+  Contingency t;
+  t.num_detections = 1;
+  t.targets = {1, 2};
+  t.joint = {6, 5};
+  t.detection_size = {20};
+  t.target_size = {6, 5};  // IoU 6/20, 5/20
+  MapEvidence e;
+  e.detection_category = {7};
+  e.target_votes = {{{5, 20.0}}, {{7, 20.0}}};
+  // s = IoU (1 - 0.5 (1 - p)), p = (own + 0.5) / (20 + 1): 0.3 x 0.5119, 0.25 x 0.9881.
+  const Matrix s = lap_scores(t, lap().lap, &e);
+  CHECK(s(0, 0) == Approx(0.3 * (1 - 0.5 * (1 - 0.5 / 21))));
+  CHECK(s(0, 1) == Approx(0.25 * (1 - 0.5 * (1 - 20.5 / 21))));
+  CHECK(associate(t, lap(), &e).instance_for_detection == Ids{2});
+  CHECK(associate(t, lap(), nullptr).instance_for_detection == Ids{1});  // no classes known
+  // A fresh instance (one vote) is near neutral: p = 0.25 for the other class.
+  e.target_votes = {{{5, 1.0}}, {{7, 1.0}}};
+  CHECK(lap_scores(t, lap().lap, &e)(0, 0) == Approx(0.3 * (1 - 0.5 * 0.75)));
+  e.detection_category = {7, 7};
+  CHECK_THROWS_AS(associate(t, lap(), &e), std::invalid_argument);
+}
+
+TEST_CASE("a part of a split detection joins its target only when the target is usually whole",
+          "[lap]") {
+  // d0 covers 40 of target 3's 50 voxels; d1 (10 voxels) lies inside target 3 too.
+  Contingency t;
+  t.num_detections = 2;
+  t.targets = {3};
+  t.joint = {40, 10};
+  t.detection_size = {40, 10};
+  t.target_size = {50};
+  MapEvidence e;
+  e.detection_category = {5, 5};
+  e.target_votes = {{{5, 9.0}}};
+  e.target_whole_frames = {8};
+  e.target_parted_frames = {1};
+  AssociationResult r = associate(t, lap(), &e);
+  CHECK(r.instance_for_detection == Ids{3, 3});
+  CHECK(r.parted_targets == Ids{3});
+  CHECK(r.whole_targets.empty());
+  // Seen in parts as often as whole: two objects under one id, so the part starts its own.
+  e.target_parted_frames = {8};
+  CHECK(associate(t, lap(), &e).instance_for_detection == Ids{3, 0});
+  // Another category never joins.
+  e.target_parted_frames = {1};
+  e.detection_category = {5, 7};
+  CHECK(associate(t, lap(), &e).instance_for_detection == Ids{3, 0});
+  // Alone, d0 matches whole.
+  t.num_detections = 1;
+  t.joint = {40};
+  t.detection_size = {40};
+  e.detection_category = {5};
+  r = associate(t, lap(), &e);
+  CHECK(r.whole_targets == Ids{3});
+  CHECK(r.parted_targets.empty());
+}
+
+TEST_CASE("merge evidence: one detection covering two targets, two detections holding two",
+          "[merge]") {
+  // d0 covers targets 1 (20 of 24) and 2 (15 of 16): union IoU' 35 / (40 + 40 - 35) = 0.78
+  // against the best part 20 / 44 = 0.45. d1 matched target 3, d0 matched target 1.
+  Contingency t;
+  t.num_detections = 2;
+  t.targets = {1, 2, 3};
+  t.joint = {20, 15, 0, 0, 0, 30};
+  t.detection_size = {40, 30};
+  t.target_size = {24, 16, 30};
+  MergeOptions o;
+  PairEvidence e = pair_evidence(t, {1, 3}, o);
+  CHECK(e.together == std::vector<IdPair>{{1, 2}});
+  CHECK(e.apart == std::vector<IdPair>{{1, 3}});
+  // Target 2 only half inside: no evidence.
+  t.target_size = {24, 31, 30};
+  t.joint = {20, 15, 0, 0, 0, 30};
+  e = pair_evidence(t, {1, 3}, o);
+  CHECK(e.together.empty());
+  CHECK_THROWS_AS(pair_evidence(t, {1}, o), std::invalid_argument);
+
+  CHECK_FALSE(should_merge(2, 0, o));
+  CHECK(should_merge(3, 0, o));
+  CHECK(should_merge(3, 1, o));
+  CHECK_FALSE(should_merge(5, 2, o));
+  CHECK(should_merge(6, 2, o));
+}

@@ -1,0 +1,104 @@
+// Online instance merging through the Mapper: an object whose two halves were first seen apart
+// (so they got two ids) and then seen whole ends with one id holding the summed votes; the
+// merge is recorded and the result is the same for 1 and 2 threads.
+#include <tbb/global_control.h>
+#include <unistd.h>
+
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "engine/mapper.h"
+#include "grids/map_file.h"
+#include "map_compare.h"
+#include "panoptic_scenes.h"
+
+using namespace pvdb;
+using namespace pvdb::testing::panoptic;
+using pvdb::testing::Primitive;
+
+namespace {
+
+// A sofa-sized box straight ahead (x in [-0.4, 0.4] m at 1.5 m: pixel columns 41 to 118, split
+// at column 80 by x = 0). Frames 0-4 label only its left half, frames 5-9 only its right half
+// (the other half shows void), frames 10-13 all of it.
+Mapper run_sofa(bool merge) {
+  const std::vector<Primitive> scene{{Primitive::kBox, {-0.4, -0.25, 1.5}, {0.4, 0.25, 1.8}, 1}};
+  MapperOptions o = panoptic_options();
+  o.merge_instances = merge;
+  Mapper mapper(o);
+  for (int i = 0; i < 14; ++i) {
+    const FrameStats s = integrate_labelled(
+        mapper, scene, Eigen::Matrix4d::Identity(), i, {{1, thing(kSofa)}},
+        [i](cv::Mat& index, const cv::Mat&) {
+          if (i < 5) index.colRange(80, index.cols).setTo(-1);
+          else if (i < 10) index.colRange(0, 80).setTo(-1);
+        });
+    REQUIRE(s.detections == 1);
+    // Each half starts an instance when first labelled; everything else matches.
+    CHECK(s.new_instances == (i == 0 || i == 5 ? 1 : 0));
+  }
+  return mapper;
+}
+
+}  // namespace
+
+TEST_CASE("two ids of one object first seen apart merge into one with the summed votes",
+          "[panoptic][merge]") {
+  const Eigen::Vector3d left(-0.2, 0, 1.5), right(0.2, 0, 1.5);
+  {
+    const Mapper separate = run_sofa(false);
+    REQUIRE(separate.instances().size() == 2);
+    CHECK(separate.sample(left).instance == 1);
+    CHECK(separate.sample(right).instance == 2);  // votes alone have not flipped it yet
+  }
+  const Mapper mapper = run_sofa(true);
+  REQUIRE(mapper.instances().size() == 2);
+  const std::int32_t kept = mapper.sample(left).instance;
+  REQUIRE(kept != 0);
+  CHECK(mapper.sample(right).instance == kept);
+  const std::int32_t gone = kept == 1 ? 2 : 1;
+  const InstanceRecord* survivor = mapper.instances().find(kept);
+  const InstanceRecord* merged = mapper.instances().find(gone);
+  CHECK(merged->merged_into == kept);
+  CHECK(merged->voxels == 0);
+  CHECK(merged->class_votes.empty());
+  // 5 + 5 frames of halves and 4 whole frames, one vote each: all on the survivor.
+  CHECK(survivor->class_votes == std::map<int, double>{{kSofa, 14.0}});
+  CHECK(survivor->first_frame == 0);
+  CHECK(survivor->last_frame == 13);
+
+  // instances.json: the survivor owns every labelled voxel; the merged id is recorded as such.
+  const nlohmann::json j = mapper.instances_json();
+  REQUIRE(j["instances"].size() == 2);
+  std::int64_t owned = 0;
+  for (const auto& item : j["instances"]) {
+    if (item["id"] == gone) {
+      CHECK(item["merged_into"] == kept);
+      CHECK(item["voxels"] == 0);
+    } else {
+      owned = item["voxels"].get<std::int64_t>();
+    }
+  }
+  CHECK(owned > 200);
+}
+
+TEST_CASE("merging gives the same map and table with 1 and 2 threads", "[panoptic][merge]") {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("pvdb_test_merging_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::vector<std::string> tables;
+  std::vector<MapFile> maps;
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    const Mapper mapper = run_sofa(true);
+    REQUIRE(mapper.instances().find(1)->merged_into + mapper.instances().find(2)->merged_into != 0);
+    tables.push_back(mapper.instances().to_json(0.45).dump());
+    const auto path = dir / ("map" + std::to_string(threads) + ".vdb");
+    mapper.save(path);
+    maps.push_back(load_map(path));
+  }
+  CHECK(tables[0] == tables[1]);
+  pvdb::testing::require_same_grids(maps[0].grids, maps[1].grids);
+  std::filesystem::remove_all(dir);
+}
