@@ -113,6 +113,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--containment", as.lap.containment},
           {"--merge", o.merge_instances},
           {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
+          {"--lap-union", as.lap.known_union ? "known" : "all"},
           {"mapper", o.to_json()}};
 }
 
@@ -477,7 +478,8 @@ void add_reconstruct_command(CLI::App& app) {
   cmd->add_option(
       "--max-voxels", args->max_voxels,
       "Stop with an error when the map allocates more voxels (leaves x 512; 0 = no limit)");
-  cmd->callback([args, resume] {
+  cmd->callback([args, resume, cmd] {
+    if (args->mapper.released_preset() && cmd->count("--frame-step") == 0) args->frame_step = 10;
     args->resuming = resume->count() > 0;
     if (args->out.empty()) args->out = args->resume;
     if (args->out.empty()) throw InputError("--out", "required (or --resume DIR)");

@@ -5,6 +5,13 @@
 namespace pvdb::apps {
 
 void MapperCliOptions::add_to(CLI::App& cmd) {
+  app_ = &cmd;
+  cmd.add_option("--preset", preset,
+                 "none | released: the authors' released settings (hungarian, released threshold and "
+                 "vote, carving, 0.15 m truncation, depth <= 8 m, 0.5x input, every 10th frame, "
+                 "Gaussian outliers at 90 %, no segment minimum) for every option not given")
+      ->check(CLI::IsMember({"none", "released"}))
+      ->capture_default_str();
   cmd.add_option("--voxel-size", base.voxel_size, "Voxel size in metres")->capture_default_str();
   cmd.add_option("--truncation", base.truncation, "Truncation distance in metres (default 3 voxels)");
   cmd.add_option("--depth-min", base.depth_min, "Nearest valid depth, metres")->capture_default_str();
@@ -26,6 +33,10 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "lap: discount of the score for class disagreement, in [0, 1]")->capture_default_str();
   cmd.add_option("--containment", base.association.lap.containment,
                  "lap: share of a detection inside a target matched this frame that joins it (>1 = off)")
+      ->capture_default_str();
+  cmd.add_option("--lap-union", lap_union,
+                 "lap: IoU union over what the map knows (known: mapped detection voxels, target "
+                 "voxels at labelled pixels) | all (every visible voxel, as hungarian)")
       ->capture_default_str();
   cmd.add_option("--merge", merge, "Online merging of instances: auto (on for lap) | on | off")
       ->capture_default_str();
@@ -57,6 +68,25 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
 }
 
 MapperOptions MapperCliOptions::resolve() const {
+  MapperCliOptions c = *this;
+  if (released_preset()) {
+    // The released code's configuration (as reviewed line by line against the paper's code).
+    auto unset = [this](const char* flag) { return !app_ || app_->count(flag) == 0; };
+    if (unset("--carve")) c.base.carve = true;
+    if (unset("--truncation")) c.base.truncation = 0.15;
+    if (unset("--depth-max")) c.base.depth_max = 8.0;
+    if (unset("--scale") && unset("--pixel-stride")) c.base.scale = 0.5;
+    if (unset("--outliers")) c.outliers = "gaussian";
+    if (unset("--gaussian-confidence")) c.base.outliers.gaussian_confidence = 0.90;
+    if (unset("--association")) c.association = "hungarian";
+    if (unset("--threshold")) c.threshold = "released";
+    if (unset("--released-vote")) c.released_vote = true;
+    if (unset("--min-segment-pixels")) c.base.min_segment_pixels = 0;
+  }
+  return c.resolve_as_given();
+}
+
+MapperOptions MapperCliOptions::resolve_as_given() const {
   MapperOptions o = base;
   o.with_color = !no_color;
   if (pixel_stride < 0) throw std::invalid_argument("--pixel-stride must be positive");
@@ -85,6 +115,9 @@ MapperOptions MapperCliOptions::resolve() const {
   if (vote_weight != "one" && vote_weight != "tsdf")
     throw std::invalid_argument("--vote-weight must be one or tsdf, not '" + vote_weight + "'");
   o.tsdf_vote_weight = vote_weight == "tsdf";
+  if (lap_union != "known" && lap_union != "all")
+    throw std::invalid_argument("--lap-union must be known or all, not '" + lap_union + "'");
+  o.association.lap.known_union = lap_union == "known";
   return o;
 }
 

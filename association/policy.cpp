@@ -35,7 +35,7 @@ Matrix lap_scores(const Contingency& table, const LapOptions& options,
                     evidence->target_whole_frames.size() != static_cast<std::size_t>(cols)) ||
                    evidence->target_whole_frames.size() != evidence->target_parted_frames.size()))
     throw std::invalid_argument("map evidence is not of sizes D and T");
-  const bool mapped = !table.detection_mapped.empty();
+  const bool mapped = options.known_union && !table.detection_mapped.empty();
   const std::vector<std::int64_t>& n = mapped ? table.detection_mapped : table.detection_size;
   const std::vector<std::int64_t>& m = mapped ? table.target_labelled : table.target_size;
   Matrix s{rows, cols, std::vector<double>(table.joint.size(), 0.0)};
@@ -79,8 +79,9 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
     if (gain[static_cast<std::size_t>(d) * cols + pick[d]] > 0) column[d] = pick[d];
   }
   // Step 3: parts of a target another detection of the same category matched.
-  const std::vector<std::int64_t>& n =
-      table.detection_mapped.empty() ? table.detection_size : table.detection_mapped;
+  const std::vector<std::int64_t>& n = lap.known_union && !table.detection_mapped.empty()
+                                           ? table.detection_mapped
+                                           : table.detection_size;
   auto history = [](const std::vector<int>& frames, int t) {
     return frames.empty() ? 0 : frames[t];
   };

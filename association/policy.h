@@ -58,6 +58,7 @@ struct LapOptions {
   double class_weight = 0.5;  // how much class disagreement discounts the score, in [0, 1]
   double class_prior = 1.0;   // pseudo-votes of the class agreement prior, > 0
   double containment = 0.5;   // share of N'_d inside a target matched this frame; > 1 = off
+  bool known_union = true;    // IoU' over N'_d, M'_t; false: the raw N_d, M_t of every method
 };
 
 // What the map knows beyond this frame's contingency, for Method::kLap: the category of each

@@ -458,3 +458,42 @@ TEST_CASE("reconstruct --segmentation panoptic: instances.json and per-frame ass
     CHECK(right[id] > 0.9 * total[id]);
   }
 }
+
+TEST_CASE("reconstruct --preset released: the released code's settings, explicit flags win") {
+  const Run& run = room_run("cli_out_preset", "--segmentation panoptic --preset released --depth-max 6");
+  INFO(run.result.err);
+  REQUIRE(run.result.exit_code == 0);
+  const json report = read_json(run.out / "report.json");
+  const json& o = report["options"];
+  CHECK(o["association"] == "hungarian");
+  CHECK(o["threshold_rule"] == "released");
+  CHECK(o["vote_rule"] == "released");
+  CHECK(o["carve"] == true);
+  CHECK(o["truncation"] == 0.15);
+  CHECK(o["scale"] == 0.5);
+  CHECK(o["outliers"] == "gaussian");
+  CHECK(o["min_segment_pixels"] == 0);
+  CHECK(o["merge_instances"] == false);
+  CHECK(o["depth_max"] == 6.0);                    // given: kept
+  CHECK(report["frames"]["integrated"] == 1);      // every 10th of 10 frames
+  const json defaults = read_json(room_run("cli_out_panoptic", "--segmentation panoptic").out /
+                                  "report.json")["options"];
+  CHECK(defaults["association"] == "lap");
+  CHECK(defaults["merge_instances"] == true);
+  CHECK(defaults["lap_union"] == "known");
+}
+
+TEST_CASE("reconstruct: the gated LAP's options are checked") {
+  for (const std::string bad : {"--class-weight 1.5", "--birth-iou -0.1", "--birth-iou 1",
+                                "--containment -1", "--merge sometimes", "--vote-weight two",
+                                "--lap-union some", "--association Lap", "--preset paper"}) {
+    INFO(bad);
+    const fs::path out = fresh_dir("cli_bad_lap");
+    const CommandResult r = cli("reconstruct --sequence " + q(room()) + " --out " + q(out) +
+                                    " --segmentation panoptic " + bad,
+                                out / "log");
+    CHECK(r.exit_code != 0);
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') <= 2);
+    CHECK_FALSE(fs::exists(out / "map.vdb"));
+  }
+}
