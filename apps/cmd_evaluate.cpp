@@ -1,9 +1,9 @@
 // `panopticvdb evaluate`: 3D panoptic quality of a reconstruction on ScanNet ground truth.
 #include <algorithm>
-#include <limits>
 #include <cctype>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -113,8 +113,8 @@ void run_evaluate(const EvaluateOptions& o) {
   // The paper's evaluator transfers labels with no distance limit; ours cuts at 0.10 m.
   const bool limited = o.max_distance > 0 || protocol == evaluation::Protocol::kDefault;
   const double max_distance = o.max_distance > 0 ? o.max_distance : limited ? 0.10 : 0.0;
-  const std::string limit_text =
-      limited ? std::to_string(max_distance).substr(0, 4) + " m" : "none (tut protocol, as the paper)";
+  const std::string limit_text = limited ? std::to_string(max_distance).substr(0, 4) + " m"
+                                         : "none (tut protocol, as the paper)";
 
   evaluation::PanopticCounts total;
   for (const std::string& scene : scenes) {

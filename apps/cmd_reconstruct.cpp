@@ -341,9 +341,14 @@ void run(const ReconstructArgs& a) {
       frame_log += line;
     }
     if (segmentation) {
-      per_frame.push_back({{"frame", number}, {"detections", s.detections}, {"targets", s.targets},
-                           {"matches", s.matches}, {"new_ids", s.new_instances}, {"merges", s.merges},
-                           {"stuff_segments", s.stuff_segments}, {"outlier_voxels", s.outlier_voxels},
+      per_frame.push_back({{"frame", number},
+                           {"detections", s.detections},
+                           {"targets", s.targets},
+                           {"matches", s.matches},
+                           {"new_ids", s.new_instances},
+                           {"merges", s.merges},
+                           {"stuff_segments", s.stuff_segments},
+                           {"outlier_voxels", s.outlier_voxels},
                            {"warnings", seg.warnings.size()}});
     }
     const std::size_t allocated = mapper.leaf_count() * 512;

@@ -6,10 +6,11 @@ namespace pvdb::apps {
 
 void MapperCliOptions::add_to(CLI::App& cmd) {
   app_ = &cmd;
-  cmd.add_option("--preset", preset,
-                 "none | released: the authors' released settings (hungarian, released threshold and "
-                 "vote, carving, 0.15 m truncation, depth <= 8 m, 0.5x input, every 10th frame, "
-                 "Gaussian outliers at 90 %, no segment minimum) for every option not given")
+  cmd.add_option(
+         "--preset", preset,
+         "none | released: the authors' released settings (hungarian, released threshold and "
+         "vote, carving, 0.15 m truncation, depth <= 8 m, 0.5x input, every 10th frame, "
+         "Gaussian outliers at 90 %, no segment minimum) for every option not given")
       ->check(CLI::IsMember({"none", "released"}))
       ->capture_default_str();
   cmd.add_option("--voxel-size", base.voxel_size, "Voxel size in metres")->capture_default_str();
@@ -24,15 +25,19 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "Voxels within this |sdf| (metres) of the surface take labels (0 = truncation)");
   cmd.add_flag("--carve", base.carve, "Also update allocated voxels in front of the band (free space)");
   cmd.add_flag("--no-color", no_color, "Do not integrate colour");
-  cmd.add_option("--association", association,
-                 "lap (gated LAP with birth costs) | hungarian (the paper) | greedy (PanopticFusion)")
+  cmd.add_option(
+         "--association", association,
+         "lap (gated LAP with birth costs) | hungarian (the paper) | greedy (PanopticFusion)")
       ->capture_default_str();
   cmd.add_option("--birth-iou", base.association.lap.birth_iou,
-                 "lap: score a match must exceed, else a new instance")->capture_default_str();
+                 "lap: score a match must exceed, else a new instance")
+      ->capture_default_str();
   cmd.add_option("--class-weight", base.association.lap.class_weight,
-                 "lap: discount of the score for class disagreement, in [0, 1]")->capture_default_str();
-  cmd.add_option("--containment", base.association.lap.containment,
-                 "lap: share of a detection inside a target matched this frame that joins it (>1 = off)")
+                 "lap: discount of the score for class disagreement, in [0, 1]")
+      ->capture_default_str();
+  cmd.add_option(
+         "--containment", base.association.lap.containment,
+         "lap: share of a detection inside a target matched this frame that joins it (>1 = off)")
       ->capture_default_str();
   cmd.add_option("--lap-union", lap_union,
                  "lap: IoU union over what the map knows (known: mapped detection voxels, target "
@@ -61,7 +66,8 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
   cmd.add_option("--gaussian-confidence", base.outliers.gaussian_confidence,
                  "Gaussian interval: kept probability mass")->capture_default_str();
   cmd.add_option("--min-segment-pixels", base.min_segment_pixels,
-                 "Smaller segments (full-resolution pixels) are ignored")->capture_default_str();
+                 "Smaller segments (full-resolution pixels) are ignored")
+      ->capture_default_str();
   cmd.add_option("--class-threshold", base.class_threshold, "Eq. 2 theta: winning class share, else void")
       ->capture_default_str();
   cmd.add_flag("--released-vote", released_vote, "Eq. 1 flip sets W := w - W as in the released code");
@@ -111,7 +117,8 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
     throw std::invalid_argument("--containment must be non-negative");
   if (merge != "auto" && merge != "on" && merge != "off")
     throw std::invalid_argument("--merge must be auto, on or off, not '" + merge + "'");
-  o.merge_instances = merge == "on" || (merge == "auto" && o.association.method == association::Method::kLap);
+  o.merge_instances =
+      merge == "on" || (merge == "auto" && o.association.method == association::Method::kLap);
   if (vote_weight != "one" && vote_weight != "tsdf")
     throw std::invalid_argument("--vote-weight must be one or tsdf, not '" + vote_weight + "'");
   o.tsdf_vote_weight = vote_weight == "tsdf";

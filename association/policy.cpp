@@ -69,7 +69,8 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
   const Matrix s = lap_scores(table, lap, evidence);
   const int rows = s.rows, cols = s.cols;
   std::vector<double> gain(s.values.size());
-  for (std::size_t i = 0; i < gain.size(); ++i) gain[i] = std::max(0.0, s.values[i] - lap.birth_iou);
+  for (std::size_t i = 0; i < gain.size(); ++i)
+    gain[i] = std::max(0.0, s.values[i] - lap.birth_iou);
   const std::vector<int> pick = solve_assignment_max(gain, rows, cols);
   std::vector<int> column(rows, -1);
   for (int d = 0; d < rows; ++d) {
@@ -98,9 +99,8 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
           !evidence || evidence->detection_category[other] == evidence->detection_category[d];
       if (other == d || matched[other] != best || !same_category) continue;
       parted[best] = 1;
-      const bool seen_whole =
-          evidence && history(evidence->target_whole_frames, best) >
-                          history(evidence->target_parted_frames, best);
+      const bool seen_whole = evidence && history(evidence->target_whole_frames, best) >
+                                              history(evidence->target_parted_frames, best);
       if (seen_whole) {
         column[d] = best;
         result.likelihood[d] = result.score[d] = s(d, best);
@@ -110,8 +110,10 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
   }
   for (int t = 0; t < cols; ++t) {
     const bool is_matched = std::find(matched.begin(), matched.end(), t) != matched.end();
-    if (parted[t]) result.parted_targets.push_back(table.targets[t]);
-    else if (is_matched) result.whole_targets.push_back(table.targets[t]);
+    if (parted[t])
+      result.parted_targets.push_back(table.targets[t]);
+    else if (is_matched)
+      result.whole_targets.push_back(table.targets[t]);
   }
   for (int d = 0; d < rows; ++d)
     if (column[d] >= 0) result.instance_for_detection[d] = table.targets[column[d]];

@@ -107,8 +107,7 @@ AssociationResult associate(const Contingency& table, const AssociationOptions& 
                             const MapEvidence* evidence = nullptr);
 
 // kLap's score matrix s[d,t] of step 1 (D x T).
-Matrix lap_scores(const Contingency& table, const LapOptions& options,
-                  const MapEvidence* evidence);
+Matrix lap_scores(const Contingency& table, const LapOptions& options, const MapEvidence* evidence);
 
 // CLI option parsers; each throws std::invalid_argument with a one-line message naming the
 // option and the accepted values.

@@ -1,7 +1,6 @@
 #include "engine/instance_table.h"
 
 #include <algorithm>
-
 #include <nlohmann/json.hpp>
 
 #include "io/error.h"

@@ -3,11 +3,10 @@
 // when each was seen. Stuff classes own one persistent id each.
 #include <cstdint>
 #include <map>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <nlohmann/json_fwd.hpp>
 
 namespace pvdb {
 
@@ -16,8 +15,8 @@ struct InstanceRecord {
   bool is_thing = true;
   std::map<int, double> class_votes;  // category id -> summed votes (counts or scores)
   int first_frame = -1, last_frame = -1;
-  std::int64_t voxels = 0;        // map voxels holding this id (kept up to date by the Mapper)
-  std::int32_t merged_into = 0;   // the id that absorbed this one (0 = not merged)
+  std::int64_t voxels = 0;       // map voxels holding this id (kept up to date by the Mapper)
+  std::int32_t merged_into = 0;  // the id that absorbed this one (0 = not merged)
   int whole_frames = 0, parted_frames = 0;  // frames matched whole / with a part (gated LAP)
 };
 

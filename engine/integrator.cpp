@@ -1,14 +1,14 @@
 #include "engine/integrator.h"
 
-#include <algorithm>
-#include <atomic>
-#include <map>
-#include <cmath>
-#include <unordered_map>
-
 #include <openvdb/tree/LeafManager.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <map>
+#include <unordered_map>
 
 namespace pvdb {
 
@@ -405,7 +405,7 @@ std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
 std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into) {
   openvdb::tree::LeafManager<openvdb::Int32Tree> leaves(grids.instance->tree());
   std::atomic<std::int64_t> relabelled{0};
-  leaves.foreach([&](openvdb::Int32Tree::LeafNodeType& leaf, std::size_t) {
+  leaves.foreach ([&](openvdb::Int32Tree::LeafNodeType& leaf, std::size_t) {
     std::int64_t here = 0;
     std::int32_t* ids = leaf.buffer().data();
     for (int n = 0; n < kLeafVoxels; ++n)

@@ -2,12 +2,11 @@
 // Projective TSDF integration of one posed depth frame over the leaves its truncation band
 // touches, and the per-voxel instance vote that follows association. Internal to the engine
 // (pulls in OpenVDB through grids/map_grids.h).
+#include <Eigen/Core>
 #include <cstdint>
+#include <opencv2/core.hpp>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
-#include <opencv2/core.hpp>
 
 #include "association/contingency.h"
 #include "grids/map_grids.h"

@@ -2,13 +2,12 @@
 // The Mapper runs one posed RGB-D frame (with an optional 2D panoptic segmentation) end to end:
 // preprocess -> band leaves -> pass 1 (TSDF + contingency) -> association -> pass 2 (votes) ->
 // class votes. It owns the map. OpenVDB stays behind the pimpl, so this header is cheap.
+#include <Eigen/Core>
 #include <filesystem>
 #include <memory>
-#include <string>
-
-#include <Eigen/Core>
 #include <nlohmann/json_fwd.hpp>
 #include <opencv2/core.hpp>
+#include <string>
 
 #include "association/merge_evidence.h"
 #include "association/outliers.h"
@@ -36,10 +35,11 @@ struct MapperOptions {
   // Online merging of map instances that detections keep covering together (same class).
   bool merge_instances = true;
   association::MergeOptions merge;
-  int min_segment_pixels = 25;   // full-resolution pixels (counted as pixels x scale^2 after scaling)
+  int min_segment_pixels =
+      25;  // full-resolution pixels (counted as pixels x scale^2 after scaling)
   double class_threshold = 0.45; // eq. 2's theta
   bool released_vote = false;    // eq. 1 flip sets W := w - W (released code) instead of w
-  bool tsdf_vote_weight = false; // eq. 1's w is the voxel's TSDF weight (else 1, as released)
+  bool tsdf_vote_weight = false;  // eq. 1's w is the voxel's TSDF weight (else 1, as released)
   bool scores_as_votes = true;   // class votes add the segment score (1 when absent)
 
   double effective_truncation() const { return truncation > 0 ? truncation : 3 * voxel_size; }

@@ -35,10 +35,10 @@ struct Labelled {
 
 // Renders `scene` from `pose` and integrates it with that segmentation; `edit` may repaint the
 // segment index image given the primitive ids.
-inline FrameStats integrate_labelled(Mapper& mapper, const std::vector<Primitive>& scene,
-                              const Eigen::Matrix4d& pose, int frame,
-                              const std::vector<Labelled>& labelled,
-                              const std::function<void(cv::Mat&, const cv::Mat&)>& edit = {}) {
+inline FrameStats integrate_labelled(
+    Mapper& mapper, const std::vector<Primitive>& scene, const Eigen::Matrix4d& pose, int frame,
+    const std::vector<Labelled>& labelled,
+    const std::function<void(cv::Mat&, const cv::Mat&)>& edit = {}) {
   const auto r = pvdb::testing::render(scene, kCamera, pose);
   std::map<int, int> segment_of_primitive;
   std::vector<Segment> segments;

@@ -108,8 +108,7 @@ TEST_CASE("the union counts only voxels the map has labelled, and pixels that ar
   CHECK_THROWS_AS(check(t), std::invalid_argument);
 }
 
-TEST_CASE("class agreement: an established instance of another class needs more overlap",
-          "[lap]") {
+TEST_CASE("class agreement: an established instance of another class needs more overlap", "[lap]") {
   // d0 (a table) overlaps chair instance 1 (IoU 0.3) and table instance 2 (IoU 0.25).
   Contingency t;
   t.num_detections = 1;

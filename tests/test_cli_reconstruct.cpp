@@ -460,7 +460,8 @@ TEST_CASE("reconstruct --segmentation panoptic: instances.json and per-frame ass
 }
 
 TEST_CASE("reconstruct --preset released: the released code's settings, explicit flags win") {
-  const Run& run = room_run("cli_out_preset", "--segmentation panoptic --preset released --depth-max 6");
+  const Run& run =
+      room_run("cli_out_preset", "--segmentation panoptic --preset released --depth-max 6");
   INFO(run.result.err);
   REQUIRE(run.result.exit_code == 0);
   const json report = read_json(run.out / "report.json");
@@ -474,8 +475,8 @@ TEST_CASE("reconstruct --preset released: the released code's settings, explicit
   CHECK(o["outliers"] == "gaussian");
   CHECK(o["min_segment_pixels"] == 0);
   CHECK(o["merge_instances"] == false);
-  CHECK(o["depth_max"] == 6.0);                    // given: kept
-  CHECK(report["frames"]["integrated"] == 1);      // every 10th of 10 frames
+  CHECK(o["depth_max"] == 6.0);                // given: kept
+  CHECK(report["frames"]["integrated"] == 1);  // every 10th of 10 frames
   const json defaults = read_json(room_run("cli_out_panoptic", "--segmentation panoptic").out /
                                   "report.json")["options"];
   CHECK(defaults["association"] == "lap");

@@ -137,13 +137,13 @@ TEST_CASE("simulated room: the ground truth evaluated against itself scores 100"
   require_cli(evaluate + " --prediction " + q(dir / "far.ply") + " --json " + q(dir / "far.json"),
               default_log);
   CHECK(read_json(dir / "tut.json")["max_distance"].is_null());
-  CHECK(read_text(tut_log).find(": " + std::to_string(far.vertices.size()) +
-                                " GT vertices, " + std::to_string(far.vertices.size()) +
+  CHECK(read_text(tut_log).find(": " + std::to_string(far.vertices.size()) + " GT vertices, " +
+                                std::to_string(far.vertices.size()) +
                                 " predicted points, 0 GT vertices beyond the distance limit "
                                 "(none") != std::string::npos);
-  CHECK(read_text(default_log).find(std::to_string(far.vertices.size()) +
-                                    " GT vertices beyond the distance limit (0.10 m)") !=
-        std::string::npos);
+  CHECK(read_text(default_log)
+            .find(std::to_string(far.vertices.size()) +
+                  " GT vertices beyond the distance limit (0.10 m)") != std::string::npos);
   CHECK(read_json(dir / "far.json")["all"]["PQ"].get<double>() == 0.0);
   fs::remove_all(dir);
 }

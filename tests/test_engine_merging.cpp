@@ -28,12 +28,14 @@ Mapper run_sofa(bool merge) {
   o.merge_instances = merge;
   Mapper mapper(o);
   for (int i = 0; i < 14; ++i) {
-    const FrameStats s = integrate_labelled(
-        mapper, scene, Eigen::Matrix4d::Identity(), i, {{1, thing(kSofa)}},
-        [i](cv::Mat& index, const cv::Mat&) {
-          if (i < 5) index.colRange(80, index.cols).setTo(-1);
-          else if (i < 10) index.colRange(0, 80).setTo(-1);
-        });
+    const FrameStats s =
+        integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, {{1, thing(kSofa)}},
+                           [i](cv::Mat& index, const cv::Mat&) {
+                             if (i < 5)
+                               index.colRange(80, index.cols).setTo(-1);
+                             else if (i < 10)
+                               index.colRange(0, 80).setTo(-1);
+                           });
     REQUIRE(s.detections == 1);
     // Each half starts an instance when first labelled; everything else matches.
     CHECK(s.new_instances == (i == 0 || i == 5 ? 1 : 0));
@@ -84,8 +86,8 @@ TEST_CASE("two ids of one object first seen apart merge into one with the summed
 }
 
 TEST_CASE("merging gives the same map and table with 1 and 2 threads", "[panoptic][merge]") {
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("pvdb_test_merging_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("pvdb_test_merging_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   std::vector<std::string> tables;
   std::vector<MapFile> maps;
