@@ -98,6 +98,9 @@ TEST_CASE("merging gives the same map and table with 1 and 2 threads", "[panopti
     tables.push_back(mapper.instances().to_json(0.45).dump());
     const auto path = dir / ("map" + std::to_string(threads) + ".vdb");
     mapper.save(path);
+    // Loading recounts every instance's voxels from the grid: the counts kept frame by frame
+    // (votes, merges) must equal them.
+    CHECK(Mapper::load(path).instances_json() == mapper.instances_json());
     maps.push_back(load_map(path));
   }
   CHECK(tables[0] == tables[1]);
