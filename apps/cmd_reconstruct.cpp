@@ -111,7 +111,9 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--birth-iou", as.lap.birth_iou},
           {"--class-weight", as.lap.class_weight},
           {"--containment", as.lap.containment},
+          {"--parted-ratio", as.lap.parted_ratio},
           {"--merge", o.merge_instances},
+          {"--merge-margin", o.merge.union_margin},
           {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
           {"--lap-union", as.lap.known_union ? "known" : "all"},
           {"mapper", o.to_json()}};

@@ -37,11 +37,18 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
       ->capture_default_str();
   cmd.add_option(
          "--containment", base.association.lap.containment,
-         "lap: share of a detection inside a target matched this frame that joins it (>1 = off)")
+         "lap: share of a detection inside a target matched this frame that joins it (0 = off)")
+      ->capture_default_str();
+  cmd.add_option("--parted-ratio", base.association.lap.parted_ratio,
+                 "lap: a part joins its target when the target was seen whole more than this many "
+                 "times as often as in parts")
       ->capture_default_str();
   cmd.add_option("--lap-union", lap_union,
                  "lap: IoU union over what the map knows (known: mapped detection voxels, target "
                  "voxels at labelled pixels) | all (every visible voxel, as hungarian)")
+      ->capture_default_str();
+  cmd.add_option("--merge-margin", base.merge.union_margin,
+                 "merging: IoU by which a detection's union of two instances must beat either part")
       ->capture_default_str();
   cmd.add_option("--merge", merge, "Online merging of instances: auto (on for lap) | on | off")
       ->capture_default_str();
@@ -113,6 +120,8 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
     throw std::invalid_argument("--class-weight must be in [0, 1]");
   if (!(o.association.lap.birth_iou >= 0 && o.association.lap.birth_iou < 1))
     throw std::invalid_argument("--birth-iou must be in [0, 1)");
+  if (!(o.association.lap.parted_ratio >= 0))
+    throw std::invalid_argument("--parted-ratio must be non-negative");
   if (!(o.association.lap.containment >= 0))
     throw std::invalid_argument("--containment must be non-negative");
   if (merge != "auto" && merge != "on" && merge != "off")

@@ -89,7 +89,7 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
   const std::vector<int> matched = column;
   std::vector<char> parted(cols, 0);
   for (int d = 0; d < rows; ++d) {
-    if (matched[d] >= 0 || n[d] == 0) continue;
+    if (lap.containment <= 0 || matched[d] >= 0 || n[d] == 0) continue;
     int best = -1;
     for (int t = 0; t < cols; ++t)
       if (table.at(d, t) > 0 && (best < 0 || table.at(d, t) > table.at(d, best))) best = t;
@@ -99,8 +99,9 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
           !evidence || evidence->detection_category[other] == evidence->detection_category[d];
       if (other == d || matched[other] != best || !same_category) continue;
       parted[best] = 1;
-      const bool seen_whole = evidence && history(evidence->target_whole_frames, best) >
-                                              history(evidence->target_parted_frames, best);
+      const bool seen_whole =
+          evidence && history(evidence->target_whole_frames, best) >
+                          lap.parted_ratio * history(evidence->target_parted_frames, best);
       if (seen_whole) {
         column[d] = best;
         result.likelihood[d] = result.score[d] = s(d, best);

@@ -63,6 +63,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"lap_birth_iou", association.lap.birth_iou},
           {"lap_class_weight", association.lap.class_weight},
           {"lap_containment", association.lap.containment},
+          {"lap_parted_ratio", association.lap.parted_ratio},
           {"lap_union", association.lap.known_union ? "known" : "all"},
           {"merge_instances", merge_instances},
           {"vote_weight", tsdf_vote_weight ? "tsdf" : "one"},

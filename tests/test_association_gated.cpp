@@ -146,23 +146,29 @@ TEST_CASE("a part of a split detection joins its target only when the target is 
   e.target_votes = {{{5, 9.0}}};
   e.target_whole_frames = {8};
   e.target_parted_frames = {1};
-  AssociationResult r = associate(t, lap(), &e);
+  AssociationOptions o = lap();
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 0});  // off by default
+  o.lap.containment = 0.5;
+  AssociationResult r = associate(t, o, &e);
   CHECK(r.instance_for_detection == Ids{3, 3});
   CHECK(r.parted_targets == Ids{3});
   CHECK(r.whole_targets.empty());
   // Seen in parts as often as whole: two objects under one id, so the part starts its own.
   e.target_parted_frames = {8};
-  CHECK(associate(t, lap(), &e).instance_for_detection == Ids{3, 0});
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 0});
+  o.lap.parted_ratio = 0.5;  // whole 8 > 0.5 x 8
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 3});
+  o.lap.parted_ratio = 1.0;
   // Another category never joins.
   e.target_parted_frames = {1};
   e.detection_category = {5, 7};
-  CHECK(associate(t, lap(), &e).instance_for_detection == Ids{3, 0});
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 0});
   // Alone, d0 matches whole.
   t.num_detections = 1;
   t.joint = {40};
   t.detection_size = {40};
   e.detection_category = {5};
-  r = associate(t, lap(), &e);
+  r = associate(t, o, &e);
   CHECK(r.whole_targets == Ids{3});
   CHECK(r.parted_targets.empty());
 }
