@@ -114,6 +114,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--parted-ratio", as.lap.parted_ratio},
           {"--merge", o.merge_instances},
           {"--merge-margin", o.merge.union_margin},
+          {"--merge-min-frames", o.merge.min_matched_frames},
           {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
           {"--lap-union", as.lap.known_union ? "known" : "all"},
           {"mapper", o.to_json()}};

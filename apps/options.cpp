@@ -50,6 +50,9 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
   cmd.add_option("--merge-margin", base.merge.union_margin,
                  "merging: IoU by which a detection's union of two instances must beat either part")
       ->capture_default_str();
+  cmd.add_option("--merge-min-frames", base.merge.min_matched_frames,
+                 "merging: frames each instance must have been matched in")
+      ->capture_default_str();
   cmd.add_option("--merge", merge, "Online merging of instances: auto (on for lap) | on | off")
       ->capture_default_str();
   cmd.add_option("--vote-weight", vote_weight,

@@ -62,8 +62,10 @@ PairEvidence pair_evidence(const Contingency& table,
   return evidence;
 }
 
-bool should_merge(int together, int apart, const MergeOptions& options) {
-  return together >= options.min_together && together >= options.apart_ratio * apart;
+bool should_merge(int together, int apart, int matched_a, int matched_b,
+                  const MergeOptions& options) {
+  return together >= options.min_together && together >= options.apart_ratio * apart &&
+         std::min(matched_a, matched_b) >= options.min_matched_frames;
 }
 
 }  // namespace pvdb::association

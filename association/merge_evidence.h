@@ -15,6 +15,9 @@ struct MergeOptions {
   std::int64_t min_voxels = 10;  // targets with fewer visible labelled voxels give no evidence
   int min_together = 3;          // frames with one detection covering both, at least
   double apart_ratio = 3.0;      // together must reach apart_ratio x the frames seen apart
+  // Each id must have been matched in at least this many frames: a young id is more often the
+  // start of a separation (an object leaving a map instance that held two) than a duplicate.
+  int min_matched_frames = 4;
 };
 
 using IdPair = std::pair<std::int32_t, std::int32_t>;  // first < second
@@ -34,7 +37,7 @@ PairEvidence pair_evidence(const Contingency& table,
                            const std::vector<std::int32_t>& instance_for_detection,
                            const MergeOptions& options);
 
-// The merge decision on a pair's counts.
-bool should_merge(int together, int apart, const MergeOptions& options);
+// The merge decision on a pair's counts and the frames each id of the pair was matched in.
+bool should_merge(int together, int apart, int matched_a, int matched_b, const MergeOptions& options);
 
 }  // namespace pvdb::association

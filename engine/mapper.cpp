@@ -106,9 +106,12 @@ int merge_instances(Mapper::Impl& m, const association::Contingency& table,
   for (bool again = true; again;) {
     again = false;
     for (const auto& [pair, counts] : m.instances.pair_counts()) {
-      if (!association::should_merge(counts.together, counts.apart, options)) continue;
       const InstanceRecord* a = m.instances.find(pair.first);
       const InstanceRecord* b = m.instances.find(pair.second);
+      if (!association::should_merge(counts.together, counts.apart,
+                                     a->whole_frames + a->parted_frames,
+                                     b->whole_frames + b->parted_frames, options))
+        continue;
       if (a->merged_into != 0 || b->merged_into != 0) continue;
       if (m.instances.class_of(a->id, 0.0) != m.instances.class_of(b->id, 0.0)) continue;
       const bool b_absorbs = b->voxels > a->voxels;

@@ -194,9 +194,11 @@ TEST_CASE("merge evidence: one detection covering two targets, two detections ho
   CHECK(e.together.empty());
   CHECK_THROWS_AS(pair_evidence(t, {1}, o), std::invalid_argument);
 
-  CHECK_FALSE(should_merge(2, 0, o));
-  CHECK(should_merge(3, 0, o));
-  CHECK(should_merge(3, 1, o));
-  CHECK_FALSE(should_merge(5, 2, o));
-  CHECK(should_merge(6, 2, o));
+  CHECK_FALSE(should_merge(2, 0, 9, 9, o));
+  CHECK(should_merge(3, 0, 9, 9, o));
+  CHECK(should_merge(3, 1, 9, 9, o));
+  CHECK_FALSE(should_merge(5, 2, 9, 9, o));
+  CHECK(should_merge(6, 2, 9, 9, o));
+  CHECK(should_merge(3, 0, 4, 4, o));
+  CHECK_FALSE(should_merge(3, 0, 9, 3, o));  // a young id: more likely an object coming apart
 }
