@@ -38,6 +38,7 @@ PairEvidence pair_evidence(const Contingency& table,
                            const MergeOptions& options);
 
 // The merge decision on a pair's counts and the frames each id of the pair was matched in.
-bool should_merge(int together, int apart, int matched_a, int matched_b, const MergeOptions& options);
+bool should_merge(int together, int apart, int matched_a, int matched_b,
+                  const MergeOptions& options);
 
 }  // namespace pvdb::association

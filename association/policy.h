@@ -32,8 +32,9 @@
 //      another detection of the same category matched this frame is a part of that target: the
 //      2D segmenter split one object, or the map holds two objects under one id. History tells
 //      them apart: it joins the target when the target was seen whole (matched with no such
-//      part) in more than parted_ratio times as many frames as in parts; otherwise it starts a new instance, whose votes let
-//      the map separate the two. The frame's whole and parted targets are reported back.
+//      part) in more than parted_ratio times as many frames as in parts; otherwise it starts a new
+//      instance, whose votes let the map separate the two. The frame's whole and parted targets are
+//      reported back.
 #include <cstdint>
 #include <map>
 #include <string>
