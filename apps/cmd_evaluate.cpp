@@ -1,6 +1,7 @@
 // `panopticvdb evaluate`: 3D panoptic quality of a reconstruction on ScanNet ground truth.
 #include <algorithm>
 #include <cctype>
+#include <cstdio>
 #include <fstream>
 #include <iostream>
 #include <limits>
@@ -113,8 +114,11 @@ void run_evaluate(const EvaluateOptions& o) {
   // The paper's evaluator transfers labels with no distance limit; ours cuts at 0.10 m.
   const bool limited = o.max_distance > 0 || protocol == evaluation::Protocol::kDefault;
   const double max_distance = o.max_distance > 0 ? o.max_distance : limited ? 0.10 : 0.0;
-  const std::string limit_text = limited ? std::to_string(max_distance).substr(0, 4) + " m"
-                                         : "none (tut protocol, as the paper)";
+  // "0.10 m" for two-decimal limits, every digit otherwise (0.005 must not read "0.00 m").
+  char metres[32];
+  std::snprintf(metres, sizeof metres, "%.2f m", max_distance);
+  if (std::stod(metres) != max_distance) std::snprintf(metres, sizeof metres, "%g m", max_distance);
+  const std::string limit_text = limited ? metres : "none (tut protocol, as the paper)";
 
   evaluation::PanopticCounts total;
   for (const std::string& scene : scenes) {

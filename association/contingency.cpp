@@ -25,6 +25,14 @@ void Moments::merge(const Moments& other) {
   for (int i = 0; i < 6; ++i) sum_outer[i] += other.sum_outer[i];
 }
 
+const std::vector<std::int64_t>& union_detection_sizes(const Contingency& table, bool known) {
+  return known && !table.detection_mapped.empty() ? table.detection_mapped : table.detection_size;
+}
+
+const std::vector<std::int64_t>& union_target_sizes(const Contingency& table, bool known) {
+  return known && !table.detection_mapped.empty() ? table.target_labelled : table.target_size;
+}
+
 void check(const Contingency& table) {
   auto fail = [](const std::string& problem) {
     throw std::invalid_argument("contingency table: " + problem);

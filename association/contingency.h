@@ -37,6 +37,11 @@ struct Contingency {
   }
 };
 
+// The sizes the union of an IoU counts: N'_d and M'_t when `known` is set and they were measured,
+// else N_d and M_t.
+const std::vector<std::int64_t>& union_detection_sizes(const Contingency& table, bool known);
+const std::vector<std::int64_t>& union_target_sizes(const Contingency& table, bool known);
+
 // Throws std::invalid_argument unless the table is consistent: sizes match D and T, targets are
 // sorted, distinct and non-zero, counts are non-negative, every C[d,t] <= min(N_d, M_t), the
 // moment vectors are either empty or of sizes D and T, and N'_d, M'_t are either both empty or of

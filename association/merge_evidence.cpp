@@ -23,9 +23,8 @@ PairEvidence pair_evidence(const Contingency& table,
   const int rows = table.num_detections, cols = static_cast<int>(table.targets.size());
   if (instance_for_detection.size() != static_cast<std::size_t>(rows))
     throw std::invalid_argument("merge evidence: one instance per detection expected");
-  const bool mapped = !table.detection_mapped.empty();
-  const std::vector<std::int64_t>& n = mapped ? table.detection_mapped : table.detection_size;
-  const std::vector<std::int64_t>& m = mapped ? table.target_labelled : table.target_size;
+  const std::vector<std::int64_t>& n = union_detection_sizes(table, true);
+  const std::vector<std::int64_t>& m = union_target_sizes(table, true);
   PairEvidence evidence;
   for (int d = 0; d < rows; ++d) {
     std::vector<int> inside;

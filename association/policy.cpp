@@ -35,9 +35,8 @@ Matrix lap_scores(const Contingency& table, const LapOptions& options,
                     evidence->target_whole_frames.size() != static_cast<std::size_t>(cols)) ||
                    evidence->target_whole_frames.size() != evidence->target_parted_frames.size()))
     throw std::invalid_argument("map evidence is not of sizes D and T");
-  const bool mapped = options.known_union && !table.detection_mapped.empty();
-  const std::vector<std::int64_t>& n = mapped ? table.detection_mapped : table.detection_size;
-  const std::vector<std::int64_t>& m = mapped ? table.target_labelled : table.target_size;
+  const std::vector<std::int64_t>& n = union_detection_sizes(table, options.known_union);
+  const std::vector<std::int64_t>& m = union_target_sizes(table, options.known_union);
   Matrix s{rows, cols, std::vector<double>(table.joint.size(), 0.0)};
   for (int t = 0; t < cols; ++t) {
     double total = 0;
@@ -80,9 +79,7 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
     if (gain[static_cast<std::size_t>(d) * cols + pick[d]] > 0) column[d] = pick[d];
   }
   // Step 3: parts of a target another detection of the same category matched.
-  const std::vector<std::int64_t>& n = lap.known_union && !table.detection_mapped.empty()
-                                           ? table.detection_mapped
-                                           : table.detection_size;
+  const std::vector<std::int64_t>& n = union_detection_sizes(table, lap.known_union);
   auto history = [](const std::vector<int>& frames, int t) {
     return frames.empty() ? 0 : frames[t];
   };
@@ -120,26 +117,13 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
     if (column[d] >= 0) result.instance_for_detection[d] = table.targets[column[d]];
 }
 
-}  // namespace
-
-AssociationResult associate(const Contingency& table, const AssociationOptions& options,
-                            const MapEvidence* evidence) {
-  AssociationResult result;
+// Greedy and the paper's Hungarian: the pairing first, then each pair against its threshold.
+void associate_thresholded(const Contingency& table, const AssociationOptions& options,
+                           AssociationResult& result) {
   const int rows = table.num_detections;
-  result.instance_for_detection.assign(rows, 0);
-  result.likelihood.assign(rows, 0.0);
-  result.score.assign(rows, 0.0);
-  result.threshold.assign(rows, 0.0);
-  if (options.method == Method::kLap) {
-    associate_lap(table, options, evidence, result);
-    for (std::int32_t id : result.instance_for_detection)
-      (id != 0 ? result.matches : result.new_instances)++;
-    return result;
-  }
   const Matrix raw = options.likelihood == Likelihood::kIoU
                          ? iou_matrix(table)
                          : bhattacharyya_matrix(table, options.covariance_regulariser);
-
   if (options.method == Method::kGreedy) {
     const std::vector<int> pick =
         greedy_assignment(raw.values, rows, raw.cols, table.detection_size, options.greedy_iou);
@@ -161,6 +145,24 @@ AssociationResult associate(const Contingency& table, const AssociationOptions& 
           result.score[d] >= result.threshold[d] * (1.0 - kRoundingSlack))
         result.instance_for_detection[d] = table.targets[pick[d]];
     }
+  }
+}
+
+}  // namespace
+
+AssociationResult associate(const Contingency& table, const AssociationOptions& options,
+                            const MapEvidence* evidence) {
+  check(table);  // before sizing the result by D
+  AssociationResult result;
+  const int rows = table.num_detections;
+  result.instance_for_detection.assign(rows, 0);
+  result.likelihood.assign(rows, 0.0);
+  result.score.assign(rows, 0.0);
+  result.threshold.assign(rows, 0.0);
+  if (options.method == Method::kLap) {
+    associate_lap(table, options, evidence, result);
+  } else {
+    associate_thresholded(table, options, result);
   }
   for (std::int32_t id : result.instance_for_detection)
     (id != 0 ? result.matches : result.new_instances)++;

@@ -96,8 +96,8 @@ namespace {
 // Online merging: counts this frame's evidence, then merges every pair whose counts pass and
 // whose ids are both unmerged, of the same (winning) class; the id owning fewer voxels goes into
 // the other (equal: the higher id into the lower). Returns the number of merges.
-int merge_instances(Mapper::Impl& m, const association::Contingency& table,
-                    const std::vector<std::int32_t>& matched) {
+int merge_covered_instances(Mapper::Impl& m, const association::Contingency& table,
+                            const std::vector<std::int32_t>& matched) {
   const association::MergeOptions& options = m.options.merge;
   const association::PairEvidence evidence = association::pair_evidence(table, matched, options);
   for (const auto& [a, b] : evidence.together) m.instances.count_together(a, b);
@@ -276,7 +276,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
                                       o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
   for (const auto& [id, delta] : changes) m.instances.add_voxels(id, delta);
   if (o.merge_instances)
-    stats.merges = merge_instances(m, pass1.contingency, matched.instance_for_detection);
+    stats.merges = merge_covered_instances(m, pass1.contingency, matched.instance_for_detection);
   stats.vote_ms = ms_since(t0);
   stats.band_leaves -= m.grids.prune_unobserved(created);
   return stats;
