@@ -418,7 +418,9 @@ void run(const ReconstructArgs& a) {
           {"core_bytes_per_allocated_voxel",
            static_cast<double>(mapper.core_memory_bytes()) /
                std::max<std::size_t>(1, mapper.leaf_count() * 512)},
-          {"instances", mapper.instances().size()}}},
+          // As listed in instances.json (ids that own voxels, and merged ones); every id issued.
+          {"instances", mapper.instances_json()["instances"].size()},
+          {"instance_ids_issued", mapper.instances().size()}}},
         {"mesh", {{"vertices", mesh.vertices.size()}, {"faces", mesh.faces.size()}}},
         {"timings_ms_per_frame",
          {{"read", read_ms * k},
