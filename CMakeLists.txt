@@ -26,6 +26,10 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(nanoflann REQUIRED)
 find_package(Catch2 2 REQUIRED)
+# Image decoders that return their errors instead of printing them (libpng and libjpeg print).
+find_package(libjpeg-turbo REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SPNG REQUIRED IMPORTED_TARGET spng)
 
 add_compile_options(-Wall -Wextra)
 

@@ -1,33 +1,125 @@
 #include "io/image.h"
 
-#include <filesystem>
+#include <spng.h>
+#include <turbojpeg.h>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <memory>
+#include <vector>
 
 #include "io/error.h"
 
 namespace pvdb {
 
 namespace {
-cv::Mat decode(const std::string& path, int flags) {
+// Largest image decoded (8192 x 8192): a corrupt header cannot make us allocate gigabytes.
+constexpr std::uint64_t kMaxPixels = 1ull << 26;
+
+enum class Want { kDepth16, kLabel, kColorRgb };
+
+std::vector<unsigned char> read_bytes(const std::string& path) {
   if (!std::filesystem::exists(path)) throw InputError(path, "file is missing");
-  cv::Mat image;
-  try {
-    image = cv::imread(path, flags);
-  } catch (const cv::Exception& e) {
-    throw InputError(path, "cannot decode image (" + std::string(e.what()).substr(0, 80) + ")");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "cannot open file");
+  std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)),
+                                   std::istreambuf_iterator<char>());
+  if (in.bad()) throw InputError(path, "read error");
+  if (bytes.empty()) throw InputError(path, "cannot decode image (empty file)");
+  return bytes;
+}
+
+void check_size(const std::string& path, std::uint64_t width, std::uint64_t height) {
+  if (width == 0 || height == 0 || width * height > kMaxPixels)
+    throw InputError(path, "cannot decode image (" + std::to_string(width) + "x" +
+                               std::to_string(height) + " pixels, limit " +
+                               std::to_string(kMaxPixels) + ")");
+}
+
+// libspng reports every failure through its return code; libpng (OpenCV's decoder) prints its
+// own "libpng error" line first.
+cv::Mat decode_png(const std::string& path, const std::vector<unsigned char>& bytes, Want want) {
+  std::unique_ptr<spng_ctx, decltype(&spng_ctx_free)> ctx(spng_ctx_new(0), spng_ctx_free);
+  if (!ctx) throw InputError(path, "cannot decode image (out of memory)");
+  auto fail = [&](int code) {
+    return InputError(path, std::string("cannot decode image (PNG: ") + spng_strerror(code) + ")");
+  };
+  // Ancillary chunks (text, ICC profiles) are bounded too; the image data is checked below.
+  spng_set_chunk_limits(ctx.get(), 1 << 24, 1 << 26);
+  if (int e = spng_set_png_buffer(ctx.get(), bytes.data(), bytes.size())) throw fail(e);
+  spng_ihdr ihdr{};
+  if (int e = spng_get_ihdr(ctx.get(), &ihdr)) throw fail(e);
+  check_size(path, ihdr.width, ihdr.height);
+  const bool gray = ihdr.color_type == SPNG_COLOR_TYPE_GRAYSCALE;
+  int format = 0, type = 0;
+  switch (want) {
+    case Want::kDepth16:
+      if (!gray || ihdr.bit_depth != 16)
+        throw InputError(path, "depth must be a single-channel 16-bit PNG in millimetres");
+      format = SPNG_FMT_PNG, type = CV_16UC1;  // host-endian samples
+      break;
+    case Want::kLabel:
+      if (gray && ihdr.bit_depth == 16) {
+        format = SPNG_FMT_PNG, type = CV_16UC1;
+      } else if (gray) {
+        format = SPNG_FMT_G8, type = CV_8UC1;
+      } else if ((ihdr.color_type == SPNG_COLOR_TYPE_TRUECOLOR && ihdr.bit_depth == 8) ||
+                 ihdr.color_type == SPNG_COLOR_TYPE_INDEXED) {
+        format = SPNG_FMT_RGB8, type = CV_8UC3;
+      } else {
+        throw InputError(path, "label image must be 8/16-bit single-channel or 8-bit RGB");
+      }
+      break;
+    case Want::kColorRgb:
+      format = SPNG_FMT_RGB8, type = CV_8UC3;
+      break;
   }
-  if (image.empty()) throw InputError(path, "cannot decode image (truncated or not an image)");
+  cv::Mat image(static_cast<int>(ihdr.height), static_cast<int>(ihdr.width), type);
+  std::size_t size = 0;
+  if (int e = spng_decoded_image_size(ctx.get(), format, &size)) throw fail(e);
+  if (size != image.total() * image.elemSize()) throw fail(SPNG_EINTERNAL);
+  if (int e = spng_decode_image(ctx.get(), image.data, size, format, 0)) throw fail(e);
   return image;
+}
+
+// TurboJPEG keeps libjpeg's warnings (a truncated file) in its handle instead of printing them;
+// a warning fails the decode, as a frame with grey rows would corrupt the map.
+cv::Mat decode_jpeg(const std::string& path, const std::vector<unsigned char>& bytes, Want want) {
+  if (want == Want::kDepth16)
+    throw InputError(path, "depth must be a single-channel 16-bit PNG in millimetres");
+  if (want == Want::kLabel) throw InputError(path, "label images must be PNG, not JPEG");
+  std::unique_ptr<void, decltype(&tjDestroy)> tj(tjInitDecompress(), tjDestroy);
+  if (!tj) throw InputError(path, "cannot decode image (out of memory)");
+  auto fail = [&] {
+    return InputError(path,
+                      std::string("cannot decode image (JPEG: ") + tjGetErrorStr2(tj.get()) + ")");
+  };
+  int width = 0, height = 0, subsampling = 0, colorspace = 0;
+  if (tjDecompressHeader3(tj.get(), bytes.data(), bytes.size(), &width, &height, &subsampling,
+                          &colorspace) != 0)
+    throw fail();
+  check_size(path, static_cast<std::uint64_t>(width), static_cast<std::uint64_t>(height));
+  cv::Mat rgb(height, width, CV_8UC3);
+  if (tjDecompress2(tj.get(), bytes.data(), bytes.size(), rgb.data, width, 0, height, TJPF_RGB,
+                    TJFLAG_STOPONWARNING) != 0)
+    throw fail();
+  return rgb;
+}
+
+cv::Mat decode(const std::string& path, Want want) {
+  const std::vector<unsigned char> bytes = read_bytes(path);
+  static const unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (bytes.size() >= 8 && std::equal(kPng, kPng + 8, bytes.begin()))
+    return decode_png(path, bytes, want);
+  if (bytes.size() >= 3 && bytes[0] == 0xff && bytes[1] == 0xd8 && bytes[2] == 0xff)
+    return decode_jpeg(path, bytes, want);
+  throw InputError(path, "cannot decode image (neither PNG nor JPEG)");
 }
 }  // namespace
 
 cv::Mat read_depth_mm(const std::string& path, int expected_width, int expected_height) {
-  cv::Mat raw = decode(path, cv::IMREAD_UNCHANGED);
-  if (raw.type() != CV_16UC1) {
-    throw InputError(path, "depth must be a single-channel 16-bit PNG in millimetres");
-  }
+  const cv::Mat raw = decode(path, Want::kDepth16);
   if ((expected_width > 0 && raw.cols != expected_width) ||
       (expected_height > 0 && raw.rows != expected_height)) {
     throw InputError(path, "depth is " + std::to_string(raw.cols) + "x" + std::to_string(raw.rows) +
@@ -45,22 +137,8 @@ cv::Mat read_depth_mm(const std::string& path, int expected_width, int expected_
   return metres;
 }
 
-cv::Mat read_color_rgb(const std::string& path) {
-  cv::Mat bgr = decode(path, cv::IMREAD_COLOR);
-  cv::Mat rgb;
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  return rgb;
-}
+cv::Mat read_color_rgb(const std::string& path) { return decode(path, Want::kColorRgb); }
 
-cv::Mat read_label_image(const std::string& path) {
-  cv::Mat raw = decode(path, cv::IMREAD_UNCHANGED);
-  if (raw.channels() == 3 && raw.depth() == CV_8U) {
-    cv::Mat rgb;
-    cv::cvtColor(raw, rgb, cv::COLOR_BGR2RGB);
-    return rgb;
-  }
-  if (raw.channels() == 1 && (raw.depth() == CV_8U || raw.depth() == CV_16U)) return raw;
-  throw InputError(path, "label image must be 8/16-bit single-channel or 8-bit RGB");
-}
+cv::Mat read_label_image(const std::string& path) { return decode(path, Want::kLabel); }
 
 }  // namespace pvdb

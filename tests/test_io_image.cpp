@@ -1,0 +1,144 @@
+// Image decoders (libspng for PNG, TurboJPEG for JPEG): the same pixels OpenCV's imread gives for
+// every kind of image the readers take, and one InputError naming the file for each bad one,
+// with nothing printed by the decoders themselves.
+#include <catch2/catch.hpp>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "fixtures.h"
+#include "input_error.h"
+#include "io/image.h"
+
+namespace fs = std::filesystem;
+using namespace pvdb;
+using namespace pvdb::testing;
+
+namespace {
+
+cv::Mat random_image(int rows, int cols, int type, int seed) {
+  cv::Mat m(rows, cols, type);
+  cv::RNG rng(seed);
+  rng.fill(m, cv::RNG::UNIFORM, 0, type == CV_16UC1 ? 65536 : 256);
+  return m;
+}
+
+bool same(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
+}
+
+cv::Mat imread_rgb(const fs::path& path) {
+  cv::Mat bgr = cv::imread(path.string(), cv::IMREAD_COLOR), rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return rgb;
+}
+
+std::string bytes_of(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+}  // namespace
+
+TEST_CASE("PNG and JPEG decode to OpenCV's pixels", "[io][image]") {
+  const fs::path dir = fresh_dir("image_decode");
+  SECTION("16-bit depth PNG: millimetres to metres, 0 and 65535 invalid") {
+    cv::Mat mm = random_image(37, 53, CV_16UC1, 1);
+    mm.at<std::uint16_t>(0, 0) = 0;
+    mm.at<std::uint16_t>(0, 1) = 65535;
+    mm.at<std::uint16_t>(0, 2) = 1234;
+    const fs::path png = dir / "depth.png";
+    REQUIRE(cv::imwrite(png.string(), mm));
+    const cv::Mat metres = read_depth_mm(png.string(), 53, 37);
+    REQUIRE(metres.type() == CV_32F);
+    CHECK(metres.at<float>(0, 0) == 0.0f);
+    CHECK(metres.at<float>(0, 1) == 0.0f);
+    CHECK(metres.at<float>(0, 2) == 1234 * 0.001f);
+    int differing = 0;
+    for (int v = 0; v < mm.rows; ++v)
+      for (int u = 0; u < mm.cols; ++u) {
+        const std::uint16_t d = mm.at<std::uint16_t>(v, u);
+        const float expected = (d == 0 || d == 65535) ? 0.0f : d * 0.001f;
+        differing += metres.at<float>(v, u) != expected;
+      }
+    CHECK(differing == 0);
+  }
+  SECTION("colour JPEG and PNG in RGB order") {
+    const cv::Mat bgr = random_image(48, 64, CV_8UC3, 2);
+    cv::Mat smooth;
+    cv::GaussianBlur(bgr, smooth, cv::Size(7, 7), 2.0);
+    for (const char* name : {"color.jpg", "color.png"}) {
+      INFO(name);
+      const fs::path file = dir / name;
+      REQUIRE(cv::imwrite(file.string(), smooth));
+      CHECK(same(read_color_rgb(file.string()), imread_rgb(file)));
+    }
+    const fs::path gray = dir / "gray.jpg";
+    REQUIRE(cv::imwrite(gray.string(), random_image(16, 24, CV_8UC1, 3)));
+    CHECK(same(read_color_rgb(gray.string()), imread_rgb(gray)));
+  }
+  SECTION("label images: RGB, 8-bit and 16-bit single channel, unchanged") {
+    const cv::Mat rgb = random_image(20, 30, CV_8UC3, 4);
+    const fs::path p_rgb = dir / "panoptic.png";
+    cv::Mat bgr;
+    cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+    REQUIRE(cv::imwrite(p_rgb.string(), bgr));
+    CHECK(same(read_label_image(p_rgb.string()), rgb));
+    for (int type : {CV_8UC1, CV_16UC1}) {
+      const cv::Mat labels = random_image(20, 30, type, 5 + type);
+      const fs::path p = dir / "labels.png";
+      REQUIRE(cv::imwrite(p.string(), labels));
+      CHECK(same(read_label_image(p.string()), labels));
+    }
+  }
+}
+
+TEST_CASE("bad images give one InputError naming the file", "[io][image][bad]") {
+  const fs::path dir = fresh_dir("image_bad");
+  const fs::path png = dir / "depth.png", jpg = dir / "color.jpg";
+  REQUIRE(cv::imwrite(png.string(), random_image(30, 40, CV_16UC1, 7)));
+  cv::Mat smooth;
+  cv::GaussianBlur(random_image(60, 80, CV_8UC3, 8), smooth, cv::Size(5, 5), 1.5);
+  REQUIRE(cv::imwrite(jpg.string(), smooth));
+  const std::string png_bytes = bytes_of(png), jpg_bytes = bytes_of(jpg);
+
+  const fs::path cut_png = dir / "cut.png", cut_jpg = dir / "cut.jpg";
+  write_text(cut_png, png_bytes.substr(0, png_bytes.size() / 2));
+  CHECK_THAT(error_of([&] { read_depth_mm(cut_png.string()); }),
+             Catch::StartsWith(cut_png.string() + ": cannot decode image (PNG: "));
+  write_text(cut_jpg, jpg_bytes.substr(0, jpg_bytes.size() / 2));
+  CHECK(error_of([&] { read_color_rgb(cut_jpg.string()); }) ==
+        cut_jpg.string() + ": cannot decode image (JPEG: Premature end of JPEG file)");
+
+  const fs::path text = dir / "notes.png", empty = dir / "empty.png", missing = dir / "none.png";
+  write_text(text, "not an image at all\n");
+  write_text(empty, "");
+  CHECK(error_of([&] { read_label_image(text.string()); }) ==
+        text.string() + ": cannot decode image (neither PNG nor JPEG)");
+  CHECK(error_of([&] { read_depth_mm(empty.string()); }) ==
+        empty.string() + ": cannot decode image (empty file)");
+  CHECK(error_of([&] { read_color_rgb(missing.string()); }) ==
+        missing.string() + ": file is missing");
+
+  CHECK(error_of([&] { read_depth_mm(jpg.string()); }) ==
+        jpg.string() + ": depth must be a single-channel 16-bit PNG in millimetres");
+  CHECK(error_of([&] { read_label_image(jpg.string()); }) ==
+        jpg.string() + ": label images must be PNG, not JPEG");
+  const fs::path rgba = dir / "rgba.png";
+  REQUIRE(cv::imwrite(rgba.string(), random_image(4, 4, CV_8UC4, 9)));
+  CHECK(error_of([&] { read_label_image(rgba.string()); }) ==
+        rgba.string() + ": label image must be 8/16-bit single-channel or 8-bit RGB");
+
+  // A JPEG whose frame header claims 60000 x 60000 pixels: refused before any allocation.
+  std::string huge = jpg_bytes;
+  const std::size_t sof = huge.find("\xff\xc0");
+  REQUIRE(sof != std::string::npos);
+  for (std::size_t at : {sof + 5, sof + 7}) {  // height, then width, big-endian
+    huge[at] = static_cast<char>(60000 >> 8);
+    huge[at + 1] = static_cast<char>(60000 & 0xff);
+  }
+  const fs::path big = dir / "huge.jpg";
+  write_text(big, huge);
+  CHECK(error_of([&] { read_color_rgb(big.string()); }) ==
+        big.string() + ": cannot decode image (60000x60000 pixels, limit 67108864)");
+}
