@@ -50,6 +50,7 @@ Sequence Sequence::open(const fs::path& dir) {
     if (!fs::exists(kd)) throw InputError(kd.string(), "depth intrinsics are missing");
     s.depth_k_ = read_intrinsics_matrix(kd.string());
     s.color_k_ = fs::exists(kc) ? read_intrinsics_matrix(kc.string()) : s.depth_k_;
+    s.has_color_ = fs::is_directory(dir / "color");
   } else if (fs::exists(dir / "camera-intrinsics.txt") ||
              !list_numbers(dir, "frame-", ".depth.png").empty()) {
     s.layout_ = SequenceLayout::kSevenScenes;
@@ -58,6 +59,8 @@ Sequence Sequence::open(const fs::path& dir) {
     if (!fs::exists(k)) throw InputError(k.string(), "camera intrinsics are missing");
     s.depth_k_ = read_intrinsics_matrix(k.string());
     s.color_k_ = s.depth_k_;
+    s.has_color_ = !list_numbers(dir, "frame-", ".color.jpg").empty() ||
+                   !list_numbers(dir, "frame-", ".color.png").empty();
   } else {
     throw InputError(dir.string(),
                      "unknown sequence layout (expected ScanNet depth/ pose/ intrinsic/ folders "
@@ -67,7 +70,7 @@ Sequence Sequence::open(const fs::path& dir) {
   // The colour intrinsics refer to the colour images' size: learn it from the first one, so label
   // images can be mapped through them even when colour is not integrated.
   const fs::path first_color = s.color_path(s.numbers_.front());
-  if (fs::exists(first_color)) {
+  if (s.has_color_ && fs::exists(first_color)) {
     const cv::Mat c = read_color_rgb(first_color.string());
     s.color_k_.width = c.cols;
     s.color_k_.height = c.rows;

@@ -38,6 +38,8 @@ class Sequence {
   const Intrinsics& depth_intrinsics() const { return depth_k_; }
   // Colour intrinsics with the first colour image's size (0 x 0 when the sequence has no colour).
   const Intrinsics& color_intrinsics() const { return color_k_; }
+  // False for a depth-only sequence: ScanNet layout without color/, 7-Scenes without *.color.*.
+  bool has_color() const { return has_color_; }
 
   std::filesystem::path depth_path(int number) const;
   std::filesystem::path color_path(int number) const;
@@ -53,6 +55,7 @@ class Sequence {
   std::filesystem::path root_;
   std::vector<int> numbers_;
   Intrinsics depth_k_, color_k_;
+  bool has_color_ = true;
   cv::Mat color_map_x_, color_map_y_;  // depth pixel -> colour pixel, built on first use
 };
 

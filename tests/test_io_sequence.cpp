@@ -110,6 +110,25 @@ TEST_CASE("7-Scenes layout: detected, 3x3 intrinsics, gaps, colour on the same c
   CHECK(std::abs(c[2] - 50) <= 2);
 }
 
+TEST_CASE("Depth-only sequences: no color/ folder or no frame-*.color.* files") {
+  const fs::path scannet = scannet_sequence("seq_depth_only_scannet", {0, 1});
+  CHECK_FALSE(Sequence::open(scannet).has_color());
+  write_image(color_file(scannet, Layout::kScanNet, 1), cv::Mat(30, 40, CV_8UC3), true);
+  CHECK(Sequence::open(scannet).has_color());  // colour 0 missing: loading it is an error
+
+  const fs::path seven = fresh_dir("seq_depth_only_7scenes");
+  write_intrinsics(seven, Layout::kSevenScenes, test_camera(40, 30));
+  for (int n : {0, 1})
+    write_frame(seven, Layout::kSevenScenes, n, flat_depth(40, 30, 1.5f), cv::Mat(),
+                matrix_text(Eigen::Matrix4d::Identity()));
+  Sequence seq = Sequence::open(seven);
+  CHECK_FALSE(seq.has_color());
+  CHECK(seq.color_intrinsics().width == 0);
+  CHECK(seq.load(1, false).color.empty());
+  write_image(seven / "frame-000001.color.png", cv::Mat(30, 40, CV_8UC3), true);
+  CHECK(Sequence::open(seven).has_color());
+}
+
 TEST_CASE("Intrinsics: 3x3 and 4x4 files, scaled() keeps pixel edges") {
   const fs::path dir = fresh_dir("seq_intrinsics");
   write_text(dir / "k3.txt", "585 0 320\n0 586 240\n0 0 1\n");
