@@ -2,17 +2,14 @@
 // segmentations) into a map; write map.vdb, mesh.ply, report.json (+ instances.json).
 // With --checkpoint-every N it keeps OUT/checkpoint/ (map.vdb + checkpoint.json) from which
 // --resume continues a killed run to the same outputs; --max-voxels stops a runaway map.
-#include <fcntl.h>
-#include <stdio.h>
 #include <unistd.h>
 
-#include <cerrno>
 #include <chrono>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
@@ -120,9 +117,10 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"mapper", o.to_json()}};
 }
 
-// "--flag (X in the checkpoint, Y now)" for every entry of `now` that `saved` lacks or holds
+// "--flag (X in `where`, Y now)" for every entry of `now` that `saved` lacks or holds
 // differently; the mapper record only counts when no flag differs.
-std::string option_differences(const nlohmann::json& saved, const nlohmann::ordered_json& now) {
+std::string option_differences(const nlohmann::json& saved, const nlohmann::ordered_json& now,
+                               const std::string& where) {
   std::string flags, mapper;
   for (const auto& [key, value] : now.items()) {
     const nlohmann::json mine = nlohmann::json::parse(value.dump());
@@ -130,36 +128,20 @@ std::string option_differences(const nlohmann::json& saved, const nlohmann::orde
     if (same) continue;
     if (key == "mapper") {
       mapper = "the mapper options (" + (saved.contains(key) ? saved.at(key).dump() : "none") +
-               " in the checkpoint, " + mine.dump() + " now)";
+               " in " + where + ", " + mine.dump() + " now)";
       continue;
     }
     if (!flags.empty()) flags += ", ";
-    flags += key + " (" + (saved.contains(key) ? saved.at(key).dump() : "absent") +
-             " in the checkpoint, " + mine.dump() + " now)";
+    flags += key + " (" + (saved.contains(key) ? saved.at(key).dump() : "absent") + " in " + where +
+             ", " + mine.dump() + " now)";
   }
   return flags.empty() ? mapper : flags;
 }
 
-// Replaces OUT/checkpoint/ by the complete directory `fresh` in one atomic step (a kill leaves
-// the old checkpoint or the new one), then removes the old one.
-void swap_into_place(const fs::path& fresh, const fs::path& dir) {
-  std::error_code ec;
-  if (!fs::exists(dir, ec)) {
-    fs::rename(fresh, dir, ec);
-    if (ec)
-      throw InputError(dir.string(), "cannot move the checkpoint into place: " + ec.message());
-    return;
-  }
-  if (::renameat2(AT_FDCWD, fresh.c_str(), AT_FDCWD, dir.c_str(), RENAME_EXCHANGE) != 0)
-    throw InputError(dir.string(), std::string("cannot replace the checkpoint atomically: ") +
-                                       std::strerror(errno));
-  fs::remove_all(fresh, ec);  // now the old checkpoint
-}
-
 // Writes OUT/checkpoint/{map.vdb,checkpoint.json} atomically as a whole. Throws InputError
 // (write errors, disk full) leaving the previous checkpoint intact.
-void write_checkpoint(const fs::path& out, const Mapper& mapper,
-                      const nlohmann::ordered_json& state) {
+DirectorySwap write_checkpoint(const fs::path& out, const Mapper& mapper,
+                               const nlohmann::ordered_json& state) {
   const fs::path fresh = out / ".checkpoint.tmp";
   std::error_code ec;
   fs::remove_all(fresh, ec);  // left by a run killed while writing
@@ -173,22 +155,23 @@ void write_checkpoint(const fs::path& out, const Mapper& mapper,
     fs::remove_all(fresh, ec);
     throw;
   }
-  swap_into_place(fresh, out / "checkpoint");
+  return replace_directory(fresh, out / "checkpoint");
 }
 
 // checkpoint.json of `dir` (a --resume directory) after checking that it belongs to this run:
-// same options, same sequence length and frame selection.
-nlohmann::json read_checkpoint(const fs::path& dir, const nlohmann::ordered_json& options,
-                               std::size_t in_sequence, std::size_t selected) {
+// same options, same sequence length and frame selection; nullopt when there is none (after
+// recovering one that a kill left aside mid-swap).
+std::optional<nlohmann::json> read_checkpoint(const fs::path& dir,
+                                              const nlohmann::ordered_json& options,
+                                              std::size_t in_sequence, std::size_t selected) {
+  recover_replaced_directory(dir / "checkpoint");
   const fs::path file = dir / "checkpoint" / "checkpoint.json";
   std::ifstream in(file);
-  if (!in)
-    throw InputError(file.string(),
-                     "no checkpoint to resume from (write one with --checkpoint-every N)");
+  if (!in) return std::nullopt;
   nlohmann::json c;
   try {
     c = nlohmann::json::parse(in);
-    const std::string diff = option_differences(c.at("options"), options);
+    const std::string diff = option_differences(c.at("options"), options, "the checkpoint");
     if (!diff.empty())
       throw InputError(file.string(), "options differ from the interrupted run's: " + diff);
     if (c.at("frames_in_sequence").get<std::size_t>() != in_sequence ||
@@ -204,16 +187,50 @@ nlohmann::json read_checkpoint(const fs::path& dir, const nlohmann::ordered_json
   return c;
 }
 
+// True when OUT/report.json is the finished run of these options on this frame selection
+// (report.json moves into place last); throws InputError when it is another run's.
+bool finished_before(const fs::path& out, const nlohmann::ordered_json& options,
+                     std::size_t in_sequence, std::size_t selected) {
+  const fs::path file = out / "report.json";
+  std::ifstream in(file);
+  if (!in) return false;
+  try {
+    const nlohmann::json r = nlohmann::json::parse(in);
+    if (!r.contains("run_options"))
+      throw InputError(file.string(),
+                       "finished outputs of a run that recorded no options; "
+                       "remove them or write elsewhere");
+    const std::string diff = option_differences(r.at("run_options"), options, "the finished run");
+    if (!diff.empty())
+      throw InputError(file.string(), "options differ from the finished run's: " + diff);
+    if (r.at("frames").at("in_sequence").get<std::size_t>() != in_sequence ||
+        r.at("frames").at("selected").get<std::size_t>() != selected)
+      throw InputError(file.string(), "the sequence changed since the finished run (" +
+                                          r.at("frames").at("in_sequence").dump() +
+                                          " frames then, " + std::to_string(in_sequence) + " now)");
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(file.string(), std::string("malformed report: ") + e.what());
+  }
+  return true;
+}
+
 void run(const ReconstructArgs& a) {
   const auto t_start = std::chrono::steady_clock::now();
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0)
     threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
   if (a.frame_step < 1) throw InputError("--frame-step", "must be at least 1");
-  const MapperOptions options = a.mapper.resolve();
+  MapperOptions options = a.mapper.resolve();
   const MeshColor mesh_color = parse_mesh_color(a.mesh_color);
 
   Sequence seq = Sequence::open(a.sequence);
+  if (options.with_color && !seq.has_color()) {
+    std::cerr << "warning: " << a.sequence << ": no colour images ("
+              << (seq.layout() == SequenceLayout::kScanNet ? "no color/ folder"
+                                                           : "no frame-*.color.* files")
+              << "), integrating depth only\n";
+    options.with_color = false;
+  }
   auto segmentation = open_segmentation(a, seq);
   const fs::path out(a.out);
   std::error_code ec;
@@ -240,9 +257,24 @@ void run(const ReconstructArgs& a) {
   std::size_t first = 0;
   double earlier_loop_s = 0, checkpoint_ms = 0;
   int checkpoints = 0;
+  DirectorySwap swap = DirectorySwap::kExchange;
+  // --resume is idempotent: a checkpoint continues, a finished run is left as it is, and with
+  // neither the run starts afresh; the same command line serves every restart.
+  const fs::path from = a.resume.empty() ? out : fs::path(a.resume);
+  std::optional<nlohmann::json> checkpoint;
   if (a.resuming) {
-    const fs::path from = a.resume.empty() ? out : fs::path(a.resume);
-    const nlohmann::json c = read_checkpoint(from, run_opts, seq.size(), indices.size());
+    checkpoint = read_checkpoint(from, run_opts, seq.size(), indices.size());
+    if (!checkpoint && finished_before(out, run_opts, seq.size(), indices.size())) {
+      std::printf("already complete: %s holds this run's finished outputs; nothing rewritten\n",
+                  out.string().c_str());
+      return;
+    }
+    if (!checkpoint)
+      std::cerr << "note: " << (from / "checkpoint").string()
+                << ": no checkpoint and no finished outputs, starting afresh\n";
+  }
+  if (checkpoint) {
+    const nlohmann::json& c = *checkpoint;
     mapper = Mapper::resume(from / "checkpoint" / "map.vdb", options);
     try {
       first = c.at("next_position").get<std::size_t>();
@@ -363,7 +395,7 @@ void run(const ReconstructArgs& a) {
     }
     if (a.checkpoint_every > 0 && integrated % a.checkpoint_every == 0) {
       const auto tc = std::chrono::steady_clock::now();
-      write_checkpoint(out, mapper, checkpoint_state(n + 1));
+      swap = write_checkpoint(out, mapper, checkpoint_state(n + 1));
       checkpoint_ms += seconds_since(tc) * 1000;
       ++checkpoints;
     }
@@ -387,8 +419,10 @@ void run(const ReconstructArgs& a) {
   fs::create_directory(staging, ec);
   if (ec)
     throw InputError(staging.string(), "cannot create the staging directory: " + ec.message());
-  std::vector<std::string> outputs{"mesh.ply", "map.vdb", "report.json"};
+  // report.json last: present with this run's options, it says every other output is in place.
+  std::vector<std::string> outputs{"mesh.ply", "map.vdb"};
   if (segmentation) outputs.push_back("instances.json");
+  outputs.push_back("report.json");
   try {
     write_ply(staging / "mesh.ply", mesh);
     mapper.save(staging / "map.vdb");
@@ -432,11 +466,14 @@ void run(const ReconstructArgs& a) {
         {"mesh_ms", mesh_ms},
         {"frames_per_second", integrated / loop_s},
         {"total_seconds", seconds_since(t_start)},
-        {"per_frame", per_frame}};
-    if (a.resuming) report["resumed_at_position"] = first;
+        {"per_frame", per_frame},
+        {"run_options", run_opts}};
+    if (checkpoint) report["resumed_at_position"] = first;
     if (checkpoints > 0)
-      report["checkpoints"] = {{"written", checkpoints},
-                               {"ms_per_checkpoint", checkpoint_ms / checkpoints}};
+      report["checkpoints"] = {
+          {"written", checkpoints},
+          {"ms_per_checkpoint", checkpoint_ms / checkpoints},
+          {"swap", swap == DirectorySwap::kExchange ? "exchange" : "rename-aside"}};
     write_text_atomically(staging / "report.json", report.dump(1) + "\n");
   } catch (...) {
     fs::remove_all(staging, ec);
@@ -449,7 +486,8 @@ void run(const ReconstructArgs& a) {
                        "cannot move the finished file into place: " + ec.message());
   }
   fs::remove(staging, ec);
-  fs::remove_all(out / "checkpoint", ec);  // the finished outputs supersede it
+  recover_replaced_directory(out / "checkpoint");  // puts a copy a kill left aside back...
+  fs::remove_all(out / "checkpoint", ec);          // ...as the finished outputs supersede it
   fs::remove_all(out / ".checkpoint.tmp", ec);
   std::printf(
       "%d frames integrated (%d skipped) in %.1f s, %.1f frames/s; %zu voxels, %zu instances -> "

@@ -341,19 +341,63 @@ TEST_CASE("reconstruct: bad input through the command line") {
     truncate_file(depth, fs::file_size(depth) / 3);
     const CommandResult r = reconstruct(seq, out);
     CHECK(r.exit_code == 1);
-    CHECK_THAT(r.err, Catch::Contains("error: " + depth.string() + ": cannot decode image"));
+    // One line, ours: the decoder prints nothing of its own (libpng's "libpng error: ...").
+    CHECK(r.err == "error: " + depth.string() + ": cannot decode image (PNG: end of stream)\n");
     CHECK_FALSE(fs::exists(out / "map.vdb"));
     CHECK_FALSE(fs::exists(out / "report.json"));
 
     const CommandResult s = reconstruct(seq, out, "--skip-bad-frames");
     INFO(s.err);
     CHECK(s.exit_code == 0);
-    CHECK_THAT(s.err, Catch::Contains("warning: " + depth.string() + ": cannot decode image"));
-    CHECK_THAT(s.err, Catch::Contains("frame skipped\n"));
+    CHECK(s.err == "warning: " + depth.string() +
+                       ": cannot decode image (PNG: end of stream), frame skipped\n");
     const json report = read_json(out / "report.json");
     CHECK(report["frames"]["integrated"] == 2);
     CHECK(report["frames"]["skipped_bad_input"] == 1);
     CHECK(fs::exists(out / "map.vdb"));
+  }
+  SECTION("truncated colour JPEG and panoptic PNG: one line each, ours") {
+    const fs::path seq = fresh_dir("cli_seq_bad_jpeg");
+    write_room_sequence(seq, 3, 160, 120, true);
+    const fs::path color = color_file(seq, Layout::kScanNet, 1);
+    truncate_file(color, fs::file_size(color) / 2);
+    CommandResult r = reconstruct(seq, out);
+    CHECK(r.exit_code == 1);
+    CHECK(r.err == "error: " + color.string() +
+                       ": cannot decode image (JPEG: Premature end of JPEG file)\n");
+    const CommandResult s = reconstruct(seq, out, "--no-color --segmentation panoptic");
+    CHECK(s.exit_code == 0);
+    CHECK(s.err.empty());
+    const fs::path panoptic = seq / "panoptic" / "2.png";
+    REQUIRE(fs::exists(panoptic));
+    truncate_file(panoptic, fs::file_size(panoptic) / 2);
+    r = reconstruct(seq, out, "--no-color --segmentation panoptic");
+    CHECK(r.exit_code == 1);
+    CHECK(r.err == "error: " + panoptic.string() + ": cannot decode image (PNG: end of stream)\n");
+  }
+  SECTION("depth-only sequence: one warning, integrated without colour") {
+    const fs::path seq = room_copy("cli_seq_depth_only");
+    fs::remove_all(seq / "color");
+    const CommandResult r = reconstruct(seq, out);
+    INFO(r.err);
+    CHECK(r.exit_code == 0);
+    CHECK(r.err == "warning: " + seq.string() +
+                       ": no colour images (no color/ folder), integrating depth only\n");
+    const json report = read_json(out / "report.json");
+    CHECK(report["frames"]["integrated"] == 3);
+    CHECK(report["options"]["color"] == false);
+  }
+  SECTION("one colour file missing: an error naming it, or a skipped frame") {
+    const fs::path seq = room_copy("cli_seq_color_missing");
+    const fs::path color = color_file(seq, Layout::kScanNet, 2);
+    fs::remove(color);
+    const CommandResult r = reconstruct(seq, out);
+    CHECK(r.exit_code == 1);
+    CHECK(r.err == "error: " + color.string() + ": file is missing\n");
+    const CommandResult s = reconstruct(seq, out, "--skip-bad-frames");
+    CHECK(s.exit_code == 0);
+    CHECK(s.err == "warning: " + color.string() + ": file is missing, frame skipped\n");
+    CHECK(read_json(out / "report.json")["frames"]["skipped_bad_input"] == 1);
   }
   SECTION("output directory that cannot be created") {
     write_text(scratch / "a_file", "x");

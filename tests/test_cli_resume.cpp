@@ -10,12 +10,13 @@
 
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <thread>
 
 #include "fixtures.h"
-#include "map_compare.h"
 #include "grids/map_file.h"
+#include "map_compare.h"
 
 namespace fs = std::filesystem;
 using namespace pvdb;
@@ -139,6 +140,32 @@ TEST_CASE("resume: a run killed after its checkpoint at frame 6 ends with the un
     CHECK(checkpoint_position(out) == 6);
   }
 
+  // The two states a kill can leave inside the rename fallback's swap (replace_directory).
+  auto resume_renaming = [&] {
+    return run_command(std::string("PVDB_NO_RENAME_EXCHANGE=1 '") + PVDB_CLI +
+                           "' reconstruct --sequence " + q(room()) + " --resume " + q(out) + " " +
+                           kOptions + " --checkpoint-every 3",
+                       out / "log");
+  };
+  SECTION("killed between the two renames: --resume takes the checkpoint back from aside") {
+    fs::rename(out / "checkpoint", out / ".checkpoint.old");
+    const CommandResult r = resume_renaming();
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    require_same_map(full / "map.vdb", out / "map.vdb");
+    CHECK(read_json(out / "report.json")["resumed_at_position"] == 6);
+    CHECK_FALSE(fs::exists(out / ".checkpoint.old"));
+  }
+  SECTION("killed after the second rename: the new checkpoint stands, the old copy goes") {
+    write_text(out / ".checkpoint.old" / "checkpoint.json", "the old one, half removed");
+    const CommandResult r = resume_renaming();
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    require_same_map(full / "map.vdb", out / "map.vdb");
+    CHECK(read_json(out / "report.json")["resumed_at_position"] == 6);
+    CHECK_FALSE(fs::exists(out / ".checkpoint.old"));
+  }
+
   SECTION(
       "--resume OUT (with other --threads) continues to the same map, table, mesh and counters") {
     const CommandResult r = cli("reconstruct --sequence " + q(room()) + " --resume " + q(out) +
@@ -179,16 +206,62 @@ TEST_CASE("resume: an uninterrupted run with --checkpoint-every gives the same o
   CHECK_FALSE(fs::exists(out / "checkpoint"));
 }
 
-TEST_CASE("resume: without a checkpoint, a clear error and no output") {
-  const fs::path out = fresh_dir("resume_nothing");
-  const CommandResult r =
-      cli("reconstruct --sequence " + q(room()) + " --resume " + q(out), out / "log");
-  CHECK(r.exit_code == 1);
-  CHECK(r.err == "error: " + (out / "checkpoint" / "checkpoint.json").string() +
-                     ": no checkpoint to resume from (write one with --checkpoint-every N)\n");
-  CHECK_FALSE(fs::exists(out / "map.vdb"));
+// Bytes and modification time of every file directly in `dir`.
+std::map<std::string, std::pair<std::string, fs::file_time_type>> snapshot(const fs::path& dir) {
+  std::map<std::string, std::pair<std::string, fs::file_time_type>> files;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.is_regular_file())
+      files[e.path().filename()] = {read_text(e.path()), fs::last_write_time(e.path())};
+  return files;
+}
+
+TEST_CASE("resume: one command line for the first run and every restart") {
+  const fs::path out = fresh_dir("resume_idempotent");
+  const std::string command = "reconstruct --sequence " + q(room()) + " --resume " + q(out) + " " +
+                              kOptions + " --checkpoint-every 5";
+  // Nothing there yet: starts afresh and says so.
+  const CommandResult first = cli(command, out / "log");
+  INFO(first.err);
+  REQUIRE(first.exit_code == 0);
+  CHECK(first.err == "note: " + (out / "checkpoint").string() +
+                         ": no checkpoint and no finished outputs, starting afresh\n");
+  require_same_map(uninterrupted() / "map.vdb", out / "map.vdb");
+  CHECK(read_text(uninterrupted() / "instances.json") == read_text(out / "instances.json"));
+  CHECK_FALSE(read_json(out / "report.json").contains("resumed_at_position"));
+
+  // Finished: the same command reports it and rewrites nothing.
+  const auto before = snapshot(out);
+  const CommandResult again = cli(command + " --threads 1", out / "log");
+  CHECK(again.exit_code == 0);
+  CHECK(again.err.empty());
+  CHECK(again.out == "already complete: " + out.string() +
+                         " holds this run's finished outputs; nothing rewritten\n");
+  CHECK(snapshot(out) == before);
+
+  // Another run's outputs are not taken for this one's.
+  const CommandResult other = cli(command + " --voxel-size 0.04", out / "log");
+  CHECK(other.exit_code == 1);
+  CHECK(other.err == "error: " + (out / "report.json").string() +
+                         ": options differ from the finished run's: --voxel-size (0.05 in the "
+                         "finished run, 0.04 now)\n");
+  CHECK(snapshot(out) == before);
 
   const CommandResult n = cli("reconstruct --sequence " + q(room()), out / "log");
   CHECK(n.exit_code == 1);
   CHECK(n.err == "error: --out: required (or --resume DIR)\n");
+}
+
+TEST_CASE("resume: where RENAME_EXCHANGE is refused, checkpoints swap by two renames") {
+  const fs::path out = fresh_dir("resume_rename_aside");
+  const CommandResult f = run_command(std::string("PVDB_NO_RENAME_EXCHANGE=1 '") + PVDB_CLI +
+                                          "' reconstruct --sequence " + q(room()) + " --out " +
+                                          q(out) + " " + kOptions + " --checkpoint-every 2",
+                                      out / "log");
+  INFO(f.err);
+  REQUIRE(f.exit_code == 0);
+  require_same_map(uninterrupted() / "map.vdb", out / "map.vdb");
+  CHECK(read_json(out / "report.json")["checkpoints"]["swap"] == "rename-aside");
+  CHECK(read_json(out / "report.json")["checkpoints"]["written"] == 6);
+  CHECK_FALSE(fs::exists(out / ".checkpoint.old"));
+  CHECK_FALSE(fs::exists(out / "checkpoint"));
 }
