@@ -5,7 +5,6 @@
 
 #include <filesystem>
 #include <fstream>
-#include <iterator>
 #include <memory>
 #include <vector>
 
@@ -20,13 +19,18 @@ constexpr std::uint64_t kMaxPixels = 1ull << 26;
 enum class Want { kDepth16, kLabel, kColorRgb };
 
 std::vector<unsigned char> read_bytes(const std::string& path) {
-  if (!std::filesystem::exists(path)) throw InputError(path, "file is missing");
+  std::error_code ec;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (ec) {
+    if (!std::filesystem::exists(path)) throw InputError(path, "file is missing");
+    throw InputError(path, "cannot open file (" + ec.message() + ")");
+  }
+  if (size == 0) throw InputError(path, "cannot decode image (empty file)");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "cannot open file");
-  std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)),
-                                   std::istreambuf_iterator<char>());
-  if (in.bad()) throw InputError(path, "read error");
-  if (bytes.empty()) throw InputError(path, "cannot decode image (empty file)");
+  std::vector<unsigned char> bytes(size);
+  if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size)))
+    throw InputError(path, "read error");
   return bytes;
 }
 
