@@ -2,6 +2,9 @@
 // segmentations) into a map; write map.vdb, mesh.ply, report.json (+ instances.json).
 // With --checkpoint-every N it keeps OUT/checkpoint/ (map.vdb + checkpoint.json) from which
 // --resume continues a killed run to the same outputs; --max-voxels stops a runaway map.
+#include <tbb/global_control.h>
+#include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -9,10 +12,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <optional>
-
 #include <nlohmann/json.hpp>
-#include <tbb/global_control.h>
+#include <optional>
 
 #include "apps/commands.h"
 #include "apps/options.h"
@@ -326,32 +327,58 @@ void run(const ReconstructArgs& a) {
         {"per_frame", per_frame},
         {"frame_log", frame_log}};
   };
-  for (std::size_t n = first; n < indices.size(); ++n) {
-    const int number = seq.frame_number(indices[n]);
-    auto t0 = std::chrono::steady_clock::now();
+  // Frames are read and decoded ahead, in parallel, by a bounded pipeline (a few frames in
+  // flight); everything that changes the map or prints runs in frame order in the last stage,
+  // so outputs and messages are those of a plain loop, whatever the thread count.
+  struct ReadFrame {
+    std::size_t position = 0;
     FrameData data;
     SegmentationFrame seg;
+    std::exception_ptr error;  // the frame's InputError, raised in order
+    double read_ms = 0;
+  };
+  const SegmentationReader* seg_reader = segmentation.get();
+  auto read_frame = [&](std::size_t n) {
+    auto f = std::make_shared<ReadFrame>();
+    f->position = n;
+    const auto t0 = std::chrono::steady_clock::now();
     try {
-      data = seq.load(indices[n], options.with_color);
-      if (data.pose.status != PoseStatus::kValid) {
-        std::cerr << "warning: " << seq.pose_path(number).string() << ": " << to_string(data.pose.status)
-                  << ", frame skipped\n";
-        ++skipped_pose;
-        continue;
+      f->data = seq.load(indices[n], options.with_color);
+      if (seg_reader && f->data.pose.status == PoseStatus::kValid)
+        f->seg = seg_reader->read(f->data.number, seq.depth_intrinsics(), seq.color_intrinsics());
+    } catch (const InputError&) {
+      f->error = std::current_exception();
+    }
+    f->read_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return f;
+  };
+  auto integrate_frame = [&](const ReadFrame& f) {
+    const std::size_t n = f.position;
+    const int number = seq.frame_number(indices[n]);
+    if (f.error) {
+      try {
+        std::rethrow_exception(f.error);
+      } catch (const InputError& e) {
+        if (!a.skip_bad_frames) throw;
+        std::cerr << "warning: " << e.what() << ", frame skipped\n";
+        ++skipped_bad;
+        return;
       }
-      if (segmentation) seg = segmentation->read(number, seq.depth_intrinsics(), seq.color_intrinsics());
-    } catch (const InputError& e) {
-      if (!a.skip_bad_frames) throw;
-      std::cerr << "warning: " << e.what() << ", frame skipped\n";
-      ++skipped_bad;
-      continue;
+    }
+    const FrameData& data = f.data;
+    const SegmentationFrame& seg = f.seg;
+    if (data.pose.status != PoseStatus::kValid) {
+      std::cerr << "warning: " << seq.pose_path(number).string() << ": "
+                << to_string(data.pose.status) << ", frame skipped\n";
+      ++skipped_pose;
+      return;
     }
     for (const auto& w : seg.warnings) {
       ++warnings;
       if (printed_warnings++ < 20) std::cerr << "warning: " << w << "\n";
     }
-    const double frame_read_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const double frame_read_ms = f.read_ms;
     read_ms += frame_read_ms;
     FrameInput in;
     in.frame_number = number;
@@ -360,7 +387,8 @@ void run(const ReconstructArgs& a) {
     in.intrinsics = seq.depth_intrinsics();
     in.camera_to_world = data.pose.camera_to_world;
     in.segmentation = segmentation ? &seg : nullptr;
-    const FrameStats s = mapper.integrate(in);
+    // Isolated: while it waits for its own parallel work this thread takes no read task.
+    const FrameStats s = tbb::this_task_arena::isolate([&] { return mapper.integrate(in); });
     ++integrated;
     sum.preprocess_ms += s.preprocess_ms;
     sum.band_ms += s.band_ms;
@@ -404,7 +432,23 @@ void run(const ReconstructArgs& a) {
       std::fprintf(stderr, "\rframe %zu/%zu  %.1f frames/s  ETA %.0f s   ", n + 1, indices.size(),
                    fps, (indices.size() - n - 1) / fps);
     }
-  }
+  };
+  std::size_t next_to_read = first;
+  const std::size_t in_flight =
+      2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
+  tbb::parallel_pipeline(
+      in_flight, tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
+                                                     [&](tbb::flow_control& fc) -> std::size_t {
+                                                       if (next_to_read < indices.size())
+                                                         return next_to_read++;
+                                                       fc.stop();
+                                                       return 0;
+                                                     }) &
+                     tbb::make_filter<std::size_t, std::shared_ptr<ReadFrame>>(
+                         tbb::filter_mode::parallel, read_frame) &
+                     tbb::make_filter<std::shared_ptr<ReadFrame>, void>(
+                         tbb::filter_mode::serial_in_order,
+                         [&](const std::shared_ptr<ReadFrame>& f) { integrate_frame(*f); }));
   if (progress) std::fprintf(stderr, "\n");
   if (integrated == 0) throw InputError(a.sequence, "no frame could be integrated");
   const double loop_s = earlier_loop_s + seconds_since(t_loop);

@@ -111,16 +111,44 @@ cv::Mat decode_jpeg(const std::string& path, const std::vector<unsigned char>& b
   return rgb;
 }
 
+bool is_png(const std::vector<unsigned char>& bytes) {
+  static const unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  return bytes.size() >= 8 && std::equal(kPng, kPng + 8, bytes.begin());
+}
+bool is_jpeg(const std::vector<unsigned char>& bytes) {
+  return bytes.size() >= 3 && bytes[0] == 0xff && bytes[1] == 0xd8 && bytes[2] == 0xff;
+}
+
 cv::Mat decode(const std::string& path, Want want) {
   const std::vector<unsigned char> bytes = read_bytes(path);
-  static const unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-  if (bytes.size() >= 8 && std::equal(kPng, kPng + 8, bytes.begin()))
-    return decode_png(path, bytes, want);
-  if (bytes.size() >= 3 && bytes[0] == 0xff && bytes[1] == 0xd8 && bytes[2] == 0xff)
-    return decode_jpeg(path, bytes, want);
+  if (is_png(bytes)) return decode_png(path, bytes, want);
+  if (is_jpeg(bytes)) return decode_jpeg(path, bytes, want);
   throw InputError(path, "cannot decode image (neither PNG nor JPEG)");
 }
 }  // namespace
+
+std::optional<cv::Size> image_size(const std::string& path) {
+  std::vector<unsigned char> bytes;
+  try {
+    bytes = read_bytes(path);
+  } catch (const InputError&) {
+    return std::nullopt;
+  }
+  if (is_png(bytes)) {
+    std::unique_ptr<spng_ctx, decltype(&spng_ctx_free)> ctx(spng_ctx_new(0), spng_ctx_free);
+    spng_ihdr ihdr{};
+    if (ctx && spng_set_png_buffer(ctx.get(), bytes.data(), bytes.size()) == 0 &&
+        spng_get_ihdr(ctx.get(), &ihdr) == 0)
+      return cv::Size(static_cast<int>(ihdr.width), static_cast<int>(ihdr.height));
+  } else if (is_jpeg(bytes)) {
+    std::unique_ptr<void, decltype(&tjDestroy)> tj(tjInitDecompress(), tjDestroy);
+    int width = 0, height = 0, subsampling = 0, colorspace = 0;
+    if (tj && tjDecompressHeader3(tj.get(), bytes.data(), bytes.size(), &width, &height,
+                                  &subsampling, &colorspace) == 0)
+      return cv::Size(width, height);
+  }
+  return std::nullopt;
+}
 
 cv::Mat read_depth_mm(const std::string& path, int expected_width, int expected_height) {
   const cv::Mat raw = decode(path, Want::kDepth16);

@@ -1,10 +1,14 @@
 #pragma once
 // Image decoding with checked sizes and types; every failure is an InputError naming the file.
+#include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 
-#include <opencv2/core.hpp>
-
 namespace pvdb {
+
+// Width x height from a PNG or JPEG header, nothing decoded; nullopt when the file is missing or
+// its header unreadable.
+std::optional<cv::Size> image_size(const std::string& path);
 
 // uint16 millimetre depth PNG -> CV_32F metres; 0 and 65535 (7-Scenes' invalid) become 0.
 cv::Mat read_depth_mm(const std::string& path, int expected_width = 0, int expected_height = 0);

@@ -36,6 +36,20 @@ std::vector<int> list_numbers(const fs::path& dir, const std::string& prefix,
   return numbers;
 }
 
+// Depth pixel ray -> colour pixel through both intrinsics (co-located cameras).
+void color_maps(const Intrinsics& depth_k, const Intrinsics& color_k, cv::Mat& map_x,
+                cv::Mat& map_y) {
+  map_x.create(depth_k.height, depth_k.width, CV_32F);
+  map_y.create(depth_k.height, depth_k.width, CV_32F);
+  for (int v = 0; v < depth_k.height; ++v)
+    for (int u = 0; u < depth_k.width; ++u) {
+      map_x.at<float>(v, u) =
+          static_cast<float>((u - depth_k.cx) / depth_k.fx * color_k.fx + color_k.cx);
+      map_y.at<float>(v, u) =
+          static_cast<float>((v - depth_k.cy) / depth_k.fy * color_k.fy + color_k.cy);
+    }
+}
+
 }  // namespace
 
 Sequence Sequence::open(const fs::path& dir) {
@@ -67,15 +81,34 @@ Sequence Sequence::open(const fs::path& dir) {
                      "or 7-Scenes frame-NNNNNN.depth.png files)");
   }
   if (s.numbers_.empty()) throw InputError(dir.string(), "sequence holds no depth frames");
-  // The colour intrinsics refer to the colour images' size: learn it from the first one, so label
-  // images can be mapped through them even when colour is not integrated.
-  const fs::path first_color = s.color_path(s.numbers_.front());
-  if (s.has_color_ && fs::exists(first_color)) {
-    const cv::Mat c = read_color_rgb(first_color.string());
-    s.color_k_.width = c.cols;
-    s.color_k_.height = c.rows;
+  // Image sizes from the first readable headers, so load() needs no state of its own (frames
+  // may load concurrently); the colour intrinsics refer to the colour images' size, learnt even
+  // when colour is not integrated, as label images map through them.
+  for (int n : s.numbers_) {
+    if (const auto size = image_size(s.depth_path(n).string())) {
+      s.depth_k_.width = size->width;
+      s.depth_k_.height = size->height;
+      break;
+    }
   }
+  if (s.has_color_) {
+    for (int n : s.numbers_) {
+      if (const auto size = image_size(s.color_path(n).string())) {
+        s.color_k_.width = size->width;
+        s.color_k_.height = size->height;
+        break;
+      }
+    }
+  }
+  if (s.depth_k_.width > 0 && s.color_k_.width > 0 && !s.same_camera())
+    color_maps(s.depth_k_, s.color_k_, s.color_map_x_, s.color_map_y_);
   return s;
+}
+
+bool Sequence::same_camera() const {
+  return color_k_.width == depth_k_.width && color_k_.height == depth_k_.height &&
+         color_k_.fx == depth_k_.fx && color_k_.fy == depth_k_.fy && color_k_.cx == depth_k_.cx &&
+         color_k_.cy == depth_k_.cy;
 }
 
 fs::path Sequence::depth_path(int n) const {
@@ -104,42 +137,20 @@ fs::path Sequence::pose_path(int n) const {
   return root_ / name;
 }
 
-FrameData Sequence::load(std::size_t i, bool with_color) {
+FrameData Sequence::load(std::size_t i, bool with_color) const {
   FrameData f;
   f.number = numbers_.at(i);
   f.pose = read_pose(pose_path(f.number).string());
   f.depth = read_depth_mm(depth_path(f.number).string(), depth_k_.width, depth_k_.height);
-  if (depth_k_.width == 0) {
-    depth_k_.width = f.depth.cols;
-    depth_k_.height = f.depth.rows;
-  }
   if (with_color) {
     const fs::path cp = color_path(f.number);
     cv::Mat color = read_color_rgb(cp.string());
-    if (color_k_.width == 0) {
-      color_k_.width = color.cols;
-      color_k_.height = color.rows;
-    } else if (color.cols != color_k_.width || color.rows != color_k_.height) {
+    if (color.cols != color_k_.width || color.rows != color_k_.height)
       throw InputError(cp.string(), "colour image changed size within the sequence");
-    }
-    const bool same_camera = color.cols == f.depth.cols && color.rows == f.depth.rows &&
-                             color_k_.fx == depth_k_.fx && color_k_.fy == depth_k_.fy &&
-                             color_k_.cx == depth_k_.cx && color_k_.cy == depth_k_.cy;
-    if (same_camera) {
+    if (depth_k_.width == 0 || color_map_x_.empty()) {
+      // No readable depth header at open() (every depth file was broken then): same camera.
       f.color = color;
     } else {
-      if (color_map_x_.empty()) {
-        // Depth pixel ray -> colour pixel through both intrinsics (co-located cameras).
-        color_map_x_.create(f.depth.rows, f.depth.cols, CV_32F);
-        color_map_y_.create(f.depth.rows, f.depth.cols, CV_32F);
-        for (int v = 0; v < f.depth.rows; ++v)
-          for (int u = 0; u < f.depth.cols; ++u) {
-            color_map_x_.at<float>(v, u) =
-                static_cast<float>((u - depth_k_.cx) / depth_k_.fx * color_k_.fx + color_k_.cx);
-            color_map_y_.at<float>(v, u) =
-                static_cast<float>((v - depth_k_.cy) / depth_k_.fy * color_k_.fy + color_k_.cy);
-          }
-      }
       cv::remap(color, f.color, color_map_x_, color_map_y_, cv::INTER_LINEAR,
                 cv::BORDER_CONSTANT, cv::Scalar(0, 0, 0));
     }

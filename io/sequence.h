@@ -34,7 +34,7 @@ class Sequence {
   const std::filesystem::path& root() const { return root_; }
   std::size_t size() const { return numbers_.size(); }
   int frame_number(std::size_t i) const { return numbers_.at(i); }
-  // Depth intrinsics with the depth image size (known once the first frame has been read).
+  // Depth intrinsics with the depth image size (from the first readable depth header).
   const Intrinsics& depth_intrinsics() const { return depth_k_; }
   // Colour intrinsics with the first colour image's size (0 x 0 when the sequence has no colour).
   const Intrinsics& color_intrinsics() const { return color_k_; }
@@ -45,10 +45,10 @@ class Sequence {
   std::filesystem::path color_path(int number) const;
   std::filesystem::path pose_path(int number) const;
 
-  // Reads frame i. Throws InputError naming the file for missing/corrupt images, a depth image of
-  // a different size than the sequence's, or a malformed pose; non-finite poses are reported in
-  // FrameData::pose.status, not thrown.
-  FrameData load(std::size_t i, bool with_color);
+  // Reads frame i; safe to call for several frames at once. Throws InputError naming the file
+  // for missing/corrupt images, an image of a different size than the sequence's, or a malformed
+  // pose; non-finite poses are reported in FrameData::pose.status, not thrown.
+  FrameData load(std::size_t i, bool with_color) const;
 
  private:
   SequenceLayout layout_ = SequenceLayout::kScanNet;
@@ -56,7 +56,8 @@ class Sequence {
   std::vector<int> numbers_;
   Intrinsics depth_k_, color_k_;
   bool has_color_ = true;
-  cv::Mat color_map_x_, color_map_y_;  // depth pixel -> colour pixel, built on first use
+  cv::Mat color_map_x_, color_map_y_;  // depth pixel -> colour pixel; empty for one camera
+  bool same_camera() const;
 };
 
 }  // namespace pvdb

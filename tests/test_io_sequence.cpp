@@ -64,12 +64,11 @@ TEST_CASE("ScanNet layout: detected, frame gaps sorted numerically, 4x4 intrinsi
   CHECK(seq.depth_intrinsics().fy == 51.5);
   CHECK(seq.depth_intrinsics().cx == 19.25);
   CHECK(seq.depth_intrinsics().cy == 14.75);
-  CHECK(seq.depth_intrinsics().width == 0);  // known once a frame has been read
+  CHECK(seq.depth_intrinsics().width == 40);  // from the first depth file's header
+  CHECK(seq.depth_intrinsics().height == 30);
 
   const FrameData f = seq.load(2, false);
   CHECK(f.number == 10);
-  CHECK(seq.depth_intrinsics().width == 40);
-  CHECK(seq.depth_intrinsics().height == 30);
   REQUIRE(f.depth.type() == CV_32F);
   CHECK(f.depth.at<float>(0, 0) == 0.0f);
   CHECK(f.depth.at<float>(0, 1) == 0.0f);  // 65535 is invalid
