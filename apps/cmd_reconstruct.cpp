@@ -32,6 +32,7 @@ namespace {
 struct ReconstructArgs {
   std::string sequence, out;
   MapperCliOptions mapper;
+  SequenceOptions layout;
   int frame_step = 1, max_frames = 0, threads = 0;
   bool skip_bad_frames = false;
   std::string segmentation = "none", segmentation_dir, categories, label_map;
@@ -79,6 +80,8 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
   const association::AssociationOptions& as = o.association;
   return {{"--sequence", fs::weakly_canonical(a.sequence).string()},
           {"--frame-step", a.frame_step},
+          {"--tum-camera", a.layout.tum_camera},
+          {"--max-time-diff", a.layout.max_time_diff},
           {"--max-frames", a.max_frames},
           {"--skip-bad-frames", a.skip_bad_frames},
           {"--segmentation", a.segmentation},
@@ -224,11 +227,18 @@ void run(const ReconstructArgs& a) {
   MapperOptions options = a.mapper.resolve();
   const MeshColor mesh_color = parse_mesh_color(a.mesh_color);
 
-  Sequence seq = Sequence::open(a.sequence);
+  Sequence seq = Sequence::open(a.sequence, a.layout);
+  if (seq.unmatched_frames() > 0)
+    std::cerr << "note: " << a.sequence << ": " << seq.unmatched_frames()
+              << " depth frames have no colour image or pose within " << a.layout.max_time_diff
+              << " s and are left out\n";
   if (options.with_color && !seq.has_color()) {
-    std::cerr << "warning: " << a.sequence << ": no colour images ("
-              << (seq.layout() == SequenceLayout::kScanNet ? "no color/ folder"
-                                                           : "no frame-*.color.* files")
+    const char* missing = seq.layout() == SequenceLayout::kScanNet ? "no color/ folder"
+                          : seq.layout() == SequenceLayout::kSevenScenes
+                              ? "no frame-*.color.* files"
+                          : seq.layout() == SequenceLayout::kReplica ? "no results/frame*.jpg files"
+                                                                     : "no colour files";
+    std::cerr << "warning: " << a.sequence << ": no colour images (" << missing
               << "), integrating depth only\n";
     options.with_color = false;
   }
@@ -369,8 +379,8 @@ void run(const ReconstructArgs& a) {
     const FrameData& data = f.data;
     const SegmentationFrame& seg = f.seg;
     if (data.pose.status != PoseStatus::kValid) {
-      std::cerr << "warning: " << seq.pose_path(number).string() << ": "
-                << to_string(data.pose.status) << ", frame skipped\n";
+      std::cerr << "warning: " << seq.pose_source(number) << ": " << to_string(data.pose.status)
+                << ", frame skipped\n";
       ++skipped_pose;
       return;
     }
@@ -416,7 +426,7 @@ void run(const ReconstructArgs& a) {
     }
     const std::size_t allocated = mapper.leaf_count() * 512;
     if (a.max_voxels > 0 && allocated > a.max_voxels) {
-      throw InputError(seq.pose_path(number).string(),
+      throw InputError(seq.pose_source(number),
                        "the map grew to " + std::to_string(allocated) +
                            " allocated voxels, over --max-voxels " + std::to_string(a.max_voxels) +
                            " (runaway pose?); run stopped, no map written");
@@ -476,7 +486,7 @@ void run(const ReconstructArgs& a) {
     const double k = 1.0 / integrated;
     nlohmann::json report = {
         {"sequence", a.sequence},
-        {"layout", seq.layout() == SequenceLayout::kScanNet ? "scannet" : "7scenes"},
+        {"layout", to_string(seq.layout())},
         {"options", options.to_json()},
         {"segmentation", a.segmentation},
         {"frame_step", a.frame_step},
@@ -545,7 +555,14 @@ void run(const ReconstructArgs& a) {
 void add_reconstruct_command(CLI::App& app) {
   auto args = std::make_shared<ReconstructArgs>();
   CLI::App* cmd = app.add_subcommand("reconstruct", "Integrate a posed RGB-D sequence into a panoptic map");
-  cmd->add_option("--sequence", args->sequence, "Sequence directory (ScanNet export or 7-Scenes layout)")->required();
+  cmd->add_option("--sequence", args->sequence,
+                  "Sequence directory: ScanNet export, 7-Scenes, TUM RGB-D, Replica (NICE-SLAM) or "
+                  "Redwood / Open3D layout, detected")
+      ->required();
+  cmd->add_option("--tum-camera", args->layout.tum_camera,
+                  "TUM intrinsics: fr1 | fr2 | fr3 | a 3x3 file (default: from the folder name)");
+  cmd->add_option("--max-time-diff", args->layout.max_time_diff,
+                  "TUM: largest depth-to-colour and depth-to-pose time difference, s (0.02)");
   cmd->add_option("--out", args->out, "Output directory for map.vdb, mesh.ply, report.json (default: --resume DIR)");
   args->mapper.add_to(*cmd);
   cmd->add_option("--frame-step", args->frame_step, "Process every k-th frame");

@@ -150,7 +150,8 @@ std::optional<cv::Size> image_size(const std::string& path) {
   return std::nullopt;
 }
 
-cv::Mat read_depth_mm(const std::string& path, int expected_width, int expected_height) {
+cv::Mat read_depth(const std::string& path, double units_per_metre, int expected_width,
+                   int expected_height) {
   const cv::Mat raw = decode(path, Want::kDepth16);
   if ((expected_width > 0 && raw.cols != expected_width) ||
       (expected_height > 0 && raw.rows != expected_height)) {
@@ -163,7 +164,7 @@ cv::Mat read_depth_mm(const std::string& path, int expected_width, int expected_
     const std::uint16_t* in = raw.ptr<std::uint16_t>(v);
     float* out = metres.ptr<float>(v);
     for (int u = 0; u < raw.cols; ++u) {
-      out[u] = (in[u] == 0 || in[u] == 65535) ? 0.0f : in[u] * 0.001f;
+      out[u] = (in[u] == 0 || in[u] == 65535) ? 0.0f : static_cast<float>(in[u] / units_per_metre);
     }
   }
   return metres;

@@ -10,8 +10,10 @@ namespace pvdb {
 // its header unreadable.
 std::optional<cv::Size> image_size(const std::string& path);
 
-// uint16 millimetre depth PNG -> CV_32F metres; 0 and 65535 (7-Scenes' invalid) become 0.
-cv::Mat read_depth_mm(const std::string& path, int expected_width = 0, int expected_height = 0);
+// uint16 depth PNG -> CV_32F metres (value / units_per_metre: 1000 for millimetres); 0 and
+// 65535 (7-Scenes' invalid) become 0.
+cv::Mat read_depth(const std::string& path, double units_per_metre, int expected_width = 0,
+                   int expected_height = 0);
 
 // 8-bit colour image -> CV_8UC3 in RGB order.
 cv::Mat read_color_rgb(const std::string& path);

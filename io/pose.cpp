@@ -29,26 +29,32 @@ std::vector<double> read_numbers(const std::string& path) {
   return values;
 }
 
-Pose read_pose(const std::string& path) {
-  const std::vector<double> v = read_numbers(path);
-  if (v.size() != 16) {
-    throw InputError(path, "expected a 4x4 pose (16 numbers), found " + std::to_string(v.size()));
-  }
+Pose pose_from_matrix(const Eigen::Matrix4d& camera_to_world) {
   Pose pose;
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) pose.camera_to_world(r, c) = v[r * 4 + c];
-  if (!pose.camera_to_world.allFinite()) {
+  pose.camera_to_world = camera_to_world;
+  if (!camera_to_world.allFinite()) {
     pose.status = PoseStatus::kNonFinite;
     return pose;
   }
-  const Eigen::Matrix3d R = pose.camera_to_world.topLeftCorner<3, 3>();
+  const Eigen::Matrix3d R = camera_to_world.topLeftCorner<3, 3>();
   const double orthogonality = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
-  const Eigen::RowVector4d last = pose.camera_to_world.row(3);
+  const Eigen::RowVector4d last = camera_to_world.row(3);
   if (orthogonality > 1e-3 || std::abs(R.determinant() - 1.0) > 1e-3 ||
       (last - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-6) {
     pose.status = PoseStatus::kNonRigid;
   }
   return pose;
+}
+
+Pose read_pose(const std::string& path) {
+  const std::vector<double> v = read_numbers(path);
+  if (v.size() != 16) {
+    throw InputError(path, "expected a 4x4 pose (16 numbers), found " + std::to_string(v.size()));
+  }
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = v[r * 4 + c];
+  return pose_from_matrix(m);
 }
 
 const char* to_string(PoseStatus status) {

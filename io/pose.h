@@ -13,6 +13,10 @@ struct Pose {
   PoseStatus status = PoseStatus::kValid;
 };
 
+// The matrix with its status: non-finite, non-rigid (rotation off by > 1e-3, last row not
+// 0 0 0 1) or valid.
+Pose pose_from_matrix(const Eigen::Matrix4d& camera_to_world);
+
 // Reads 16 numbers (inf/nan accepted and reported through status, as ScanNet marks lost
 // tracking with -inf). Throws InputError naming the file when it is missing or not 16 numbers.
 Pose read_pose(const std::string& path);

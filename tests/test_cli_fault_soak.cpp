@@ -31,6 +31,12 @@ struct Soak {
   double uninterrupted_s = 0;
   int kills = 0, restarts = 0;
   std::string failure;
+
+  Soak(std::string n, fs::path seq, std::vector<std::string> opts, bool fallback = false)
+      : name(std::move(n)),
+        sequence(std::move(seq)),
+        options(std::move(opts)),
+        rename_fallback(fallback) {}
 };
 
 constexpr int kMaxKills = 6;
@@ -120,7 +126,9 @@ TEST_CASE("fault soak: killed at random instants and restarted, every map equals
   std::vector<Soak> soaks;
   const fs::path room = root / "room_sequence";
   write_room_sequence(room, 24, 160, 120, true);
-  soaks.push_back({"room", room, {"--segmentation", "panoptic", "--checkpoint-every", "2"}, true});
+  soaks.emplace_back(
+      "room", room,
+      std::vector<std::string>{"--segmentation", "panoptic", "--checkpoint-every", "2"}, true);
   const fs::path shared = PVDB_SHARED_DATA;
   if (fs::exists(shared / "7scenes-1000"))
     soaks.push_back({"7scenes",

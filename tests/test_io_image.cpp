@@ -49,16 +49,16 @@ TEST_CASE("PNG and JPEG decode to OpenCV's pixels", "[io][image]") {
     mm.at<std::uint16_t>(0, 2) = 1234;
     const fs::path png = dir / "depth.png";
     REQUIRE(cv::imwrite(png.string(), mm));
-    const cv::Mat metres = read_depth_mm(png.string(), 53, 37);
+    const cv::Mat metres = read_depth(png.string(), 1000, 53, 37);
     REQUIRE(metres.type() == CV_32F);
     CHECK(metres.at<float>(0, 0) == 0.0f);
     CHECK(metres.at<float>(0, 1) == 0.0f);
-    CHECK(metres.at<float>(0, 2) == 1234 * 0.001f);
+    CHECK(metres.at<float>(0, 2) == 1.234f);
     int differing = 0;
     for (int v = 0; v < mm.rows; ++v)
       for (int u = 0; u < mm.cols; ++u) {
         const std::uint16_t d = mm.at<std::uint16_t>(v, u);
-        const float expected = (d == 0 || d == 65535) ? 0.0f : d * 0.001f;
+        const float expected = (d == 0 || d == 65535) ? 0.0f : static_cast<float>(d / 1000.0);
         differing += metres.at<float>(v, u) != expected;
       }
     CHECK(differing == 0);
@@ -104,7 +104,7 @@ TEST_CASE("bad images give one InputError naming the file", "[io][image][bad]") 
 
   const fs::path cut_png = dir / "cut.png", cut_jpg = dir / "cut.jpg";
   write_text(cut_png, png_bytes.substr(0, png_bytes.size() / 2));
-  CHECK_THAT(error_of([&] { read_depth_mm(cut_png.string()); }),
+  CHECK_THAT(error_of([&] { read_depth(cut_png.string(), 1000); }),
              Catch::StartsWith(cut_png.string() + ": cannot decode image (PNG: "));
   write_text(cut_jpg, jpg_bytes.substr(0, jpg_bytes.size() / 2));
   CHECK(error_of([&] { read_color_rgb(cut_jpg.string()); }) ==
@@ -115,12 +115,12 @@ TEST_CASE("bad images give one InputError naming the file", "[io][image][bad]") 
   write_text(empty, "");
   CHECK(error_of([&] { read_label_image(text.string()); }) ==
         text.string() + ": cannot decode image (neither PNG nor JPEG)");
-  CHECK(error_of([&] { read_depth_mm(empty.string()); }) ==
+  CHECK(error_of([&] { read_depth(empty.string(), 1000); }) ==
         empty.string() + ": cannot decode image (empty file)");
   CHECK(error_of([&] { read_color_rgb(missing.string()); }) ==
         missing.string() + ": file is missing");
 
-  CHECK(error_of([&] { read_depth_mm(jpg.string()); }) ==
+  CHECK(error_of([&] { read_depth(jpg.string(), 1000); }) ==
         jpg.string() + ": depth must be a single-channel 16-bit PNG in millimetres");
   CHECK(error_of([&] { read_label_image(jpg.string()); }) ==
         jpg.string() + ": label images must be PNG, not JPEG");

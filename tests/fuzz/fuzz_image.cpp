@@ -4,8 +4,8 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string path = pvdb::fuzz::write_scratch("image", data, size).string();
-  pvdb::fuzz::returns_or_input_error([&] { pvdb::read_depth_mm(path); });
-  pvdb::fuzz::returns_or_input_error([&] { pvdb::read_depth_mm(path, 4, 3); });
+  pvdb::fuzz::returns_or_input_error([&] { pvdb::read_depth(path, 1000); });
+  pvdb::fuzz::returns_or_input_error([&] { pvdb::read_depth(path, 1000, 4, 3); });
   pvdb::fuzz::returns_or_input_error([&] { pvdb::read_color_rgb(path); });
   pvdb::fuzz::returns_or_input_error([&] { pvdb::read_label_image(path); });
   return 0;
