@@ -77,6 +77,12 @@ int main(int argc, char** argv) {
   put(out, "fuzz_pose", "lost.txt",
       "-inf -inf -inf -inf\n-inf -inf -inf -inf\n-inf -inf -inf -inf\n-inf -inf -inf -inf\n");
   put(out, "fuzz_pose", "intrinsics3.txt", "577.5 0 319.5\n0 578.7 239.5\n0 0 1\n");
+  put(out, "fuzz_trajectory", "groundtruth.txt",
+      "# timestamp tx ty tz qx qy qz qw\n1305031102.1758 1.34 0.62 1.66 0.66 0.62 -0.29 -0.32\n");
+  put(out, "fuzz_trajectory", "rgb.txt",
+      "# color images\n1305031102.175304 rgb/1305031102.175304.png\n");
+  put(out, "fuzz_trajectory", "traj.txt", "1 0 0 0.5 0 0 -1 1 0 1 0 2 0 0 0 1\n");
+  put(out, "fuzz_trajectory", "trajectory.log", "0 0 1\n1 0 0 0.5\n0 0 -1 1\n0 1 0 2\n0 0 0 1\n");
 
   const std::string ascii_ply =
       "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
