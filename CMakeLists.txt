@@ -19,6 +19,9 @@ endif()
 # Debian ships OpenVDB's find module here rather than a config package.
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB /usr/lib/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
+# The .vdb check (grids/vdb_guard.cpp) decompresses chunks with the codecs OpenVDB uses.
+find_package(Blosc REQUIRED)
+find_package(ZLIB REQUIRED)
 find_package(TBB REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)
