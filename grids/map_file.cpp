@@ -4,6 +4,7 @@
 
 #include <openvdb/io/Stream.h>
 
+#include "grids/vdb_guard.h"
 #include "io/atomic_file.h"
 #include "io/error.h"
 
@@ -83,6 +84,9 @@ auto require_meta(const openvdb::MetaMap& meta, const std::string& name, const f
 MapFile load_map(const fs::path& path) {
   openvdb::initialize();
   if (!fs::exists(path)) throw InputError(path.string(), "map file is missing");
+  // OpenVDB's reader trusts the file's lengths and counts (it allocates what they say and leaks
+  // the nodes it was reading when it throws): check everything it will read first.
+  check_vdb_file(path);
   openvdb::GridPtrVecPtr grids;
   openvdb::MetaMap::Ptr meta;
   try {
