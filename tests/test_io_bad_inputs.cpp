@@ -52,7 +52,8 @@ struct Case {
   std::string message;  // expected after "PATH: "
 };
 
-// Every file of tests/data/bad/ must appear in one of these tables (checked below).
+// Every file of tests/data/bad/ but the map_* ones must appear in one of these tables (checked
+// below).
 const std::vector<Case> kPlyCases = {
     {"ply_nan_face_index.ply", "face 0 has vertex index nan outside 0..3"},
     {"ply_huge_vertex_count.ply",
@@ -110,6 +111,10 @@ TEST_CASE("every regression input has a test", "[io][bad]") {
   for (const auto* table : {&kPlyCases, &kCategoryCases, &kScanNetGtCases})
     for (const Case& c : *table) listed.insert(c.file);
   std::set<std::string> present;
-  for (const auto& entry : fs::directory_iterator(kBad)) present.insert(entry.path().filename());
+  for (const auto& entry : fs::directory_iterator(kBad)) {
+    const std::string name = entry.path().filename();
+    // The .vdb maps need pvdb_grids: tests/test_grids_map_guard.cpp lists them the same way.
+    if (name.rfind("map_", 0) != 0) present.insert(name);
+  }
   CHECK(present == listed);
 }
