@@ -1,4 +1,5 @@
-// Fuzzes the .vdb map reader (OpenVDB file parsing, then the map's grids and metadata checks).
+// Fuzzes the .vdb map reader (the check of grids/vdb_guard, OpenVDB's parsing of what passes it,
+// then the map's grids and metadata checks).
 #include "grids/map_file.h"
 #include "tests/fuzz/fuzz_input.h"
 

@@ -1,6 +1,9 @@
 // Writes the seed corpus of every fuzz target: OUT/<target>/<seed>, small valid inputs made
-// with the project's own writers and OpenCV, so no binary seed files live in the repository.
+// with the project's own writers, OpenCV and OpenVDB, so no binary seed files live in the
+// repository.
 // Usage: make_seeds OUT
+#include <openvdb/io/File.h>
+
 #include <fstream>
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
@@ -129,5 +132,23 @@ int main(int argc, char** argv) {
   map.instances_json = R"({"1": {"5": 3}})";
   pvdb::save_map(scratch / "map.vdb", map);
   put(out, "fuzz_map", "map.vdb", read_file(scratch / "map.vdb"));
+  // The same grids as OpenVDB's own tools write them: io::File (grid offsets, statistics and
+  // delayed-load metadata), with an instance grid; and zip-compressed half floats.
+  openvdb::GridPtrVec grids{map.grids.tsdf, map.grids.weight, map.grids.instance,
+                            map.grids.instance_weight};
+  openvdb::GridBase::Ptr instance = map.grids.weight->copyGrid();  // shares weight's tree
+  instance->setName("weight_instance");
+  grids.push_back(instance);
+  openvdb::MetaMap meta;
+  meta.insertMeta("format_version", openvdb::Int32Metadata(pvdb::kMapFormatVersion));
+  meta.insertMeta("voxel_size", openvdb::DoubleMetadata(0.05));
+  meta.insertMeta("truncation", openvdb::DoubleMetadata(0.15));
+  openvdb::io::File((scratch / "file.vdb").string()).write(grids, meta);
+  put(out, "fuzz_map", "file.vdb", read_file(scratch / "file.vdb"));
+  for (const auto& grid : grids) grid->setSaveFloatAsHalf(true);
+  openvdb::io::File zipped((scratch / "half_zip.vdb").string());
+  zipped.setCompression(openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK);
+  zipped.write(grids, meta);
+  put(out, "fuzz_map", "half_zip.vdb", read_file(scratch / "half_zip.vdb"));
   return 0;
 }
