@@ -37,7 +37,7 @@ nlohmann::json read_json(const fs::path& path) { return nlohmann::json::parse(re
 
 }  // namespace
 
-TEST_CASE("simulated room: exact labels at 5 cm reconstruct to PQ >= 80; render draws it") {
+TEST_CASE("simulated room: exact labels at 5 cm reconstruct to PQ >= 80, render draws it") {
   const fs::path dir = fresh_dir("e2e_simulated");
   const fs::path seq = dir / "sequence", rec = dir / "recon", log = dir / "log.txt";
   const std::string scene = "e2e_room";

@@ -169,7 +169,7 @@ TEST_CASE("two objects of one class whose 2D segment indices swap every frame st
   CHECK(on_b > 30);
 }
 
-TEST_CASE("an object that leaves the view and returns keeps its id; a new object gets a fresh one",
+TEST_CASE("an object that leaves the view and returns keeps its id, a new object gets a fresh one",
           "[panoptic]") {
   // Box A at the origin, box C 3 m along x: never in view while the camera looks at A.
   const std::vector<Primitive> scene{{Primitive::kPlane, {0, 0, 0}, {0, 0, 1}, 1},
@@ -376,7 +376,7 @@ Mapper run_bleeding_segmenter(const association::AssociationOptions& association
 
 }  // namespace
 
-TEST_CASE("greedy gives a detection lying wholly on an instance a new id; Hungarian does not",
+TEST_CASE("greedy gives a detection lying wholly on an instance a new id, Hungarian does not",
           "[panoptic][greedy]") {
   association::AssociationOptions greedy;
   greedy.method = association::Method::kGreedy;
