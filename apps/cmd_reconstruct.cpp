@@ -7,6 +7,7 @@
 #include <tbb/task_arena.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -344,7 +345,7 @@ void run(const ReconstructArgs& a) {
     std::size_t position = 0;
     FrameData data;
     SegmentationFrame seg;
-    std::exception_ptr error;  // the frame's InputError, raised in order
+    std::exception_ptr error;  // what reading the frame threw, raised in order
     double read_ms = 0;
   };
   const SegmentationReader* seg_reader = segmentation.get();
@@ -356,7 +357,7 @@ void run(const ReconstructArgs& a) {
       f->data = seq.load(indices[n], options.with_color);
       if (seg_reader && f->data.pose.status == PoseStatus::kValid)
         f->seg = seg_reader->read(f->data.number, seq.depth_intrinsics(), seq.color_intrinsics());
-    } catch (const InputError&) {
+    } catch (...) {  // raised in order by the last stage
       f->error = std::current_exception();
     }
     f->read_ms =
@@ -443,22 +444,36 @@ void run(const ReconstructArgs& a) {
                    fps, (indices.size() - n - 1) / fps);
     }
   };
+  // No exception may leave the pipeline: TBB would drop the frames in flight without destroying
+  // them. The last stage keeps the first one, the first stage stops reading, and the frames
+  // already read pass through unprocessed; it is rethrown once the pipeline has drained.
   std::size_t next_to_read = first;
+  std::atomic<bool> stop_reading{false};
+  std::exception_ptr failure;
   const std::size_t in_flight =
       2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
   tbb::parallel_pipeline(
-      in_flight, tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
-                                                     [&](tbb::flow_control& fc) -> std::size_t {
-                                                       if (next_to_read < indices.size())
-                                                         return next_to_read++;
-                                                       fc.stop();
-                                                       return 0;
-                                                     }) &
-                     tbb::make_filter<std::size_t, std::shared_ptr<ReadFrame>>(
-                         tbb::filter_mode::parallel, read_frame) &
-                     tbb::make_filter<std::shared_ptr<ReadFrame>, void>(
-                         tbb::filter_mode::serial_in_order,
-                         [&](const std::shared_ptr<ReadFrame>& f) { integrate_frame(*f); }));
+      in_flight,
+      tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
+                                          [&](tbb::flow_control& fc) -> std::size_t {
+                                            if (!stop_reading && next_to_read < indices.size())
+                                              return next_to_read++;
+                                            fc.stop();
+                                            return 0;
+                                          }) &
+          tbb::make_filter<std::size_t, std::shared_ptr<ReadFrame>>(tbb::filter_mode::parallel,
+                                                                    read_frame) &
+          tbb::make_filter<std::shared_ptr<ReadFrame>, void>(
+              tbb::filter_mode::serial_in_order, [&](const std::shared_ptr<ReadFrame>& f) {
+                if (failure) return;
+                try {
+                  integrate_frame(*f);
+                } catch (...) {
+                  failure = std::current_exception();
+                  stop_reading = true;
+                }
+              }));
+  if (failure) std::rethrow_exception(failure);
   if (progress) std::fprintf(stderr, "\n");
   if (integrated == 0) throw InputError(a.sequence, "no frame could be integrated");
   const double loop_s = earlier_loop_s + seconds_since(t_loop);

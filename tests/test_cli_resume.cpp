@@ -140,30 +140,26 @@ TEST_CASE("resume: a run killed after its checkpoint at frame 6 ends with the un
     CHECK(checkpoint_position(out) == 6);
   }
 
-  // The two states a kill can leave inside the rename fallback's swap (replace_directory).
-  auto resume_renaming = [&] {
-    return run_command(std::string("PVDB_NO_RENAME_EXCHANGE=1 '") + PVDB_CLI +
-                           "' reconstruct --sequence " + q(room()) + " --resume " + q(out) + " " +
-                           kOptions + " --checkpoint-every 3",
-                       out / "log");
+  // The two states a kill can leave inside the rename fallback's swap (replace_directory):
+  // either way the resumed run continues from frame 6 to the uninterrupted map, nothing aside.
+  auto resume_renaming_ends_uninterrupted = [&] {
+    const CommandResult r = run_command(std::string("PVDB_NO_RENAME_EXCHANGE=1 '") + PVDB_CLI +
+                                            "' reconstruct --sequence " + q(room()) + " --resume " +
+                                            q(out) + " " + kOptions + " --checkpoint-every 3",
+                                        out / "log");
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    require_same_map(full / "map.vdb", out / "map.vdb");
+    CHECK(read_json(out / "report.json")["resumed_at_position"] == 6);
+    CHECK_FALSE(fs::exists(out / ".checkpoint.old"));
   };
   SECTION("killed between the two renames: --resume takes the checkpoint back from aside") {
     fs::rename(out / "checkpoint", out / ".checkpoint.old");
-    const CommandResult r = resume_renaming();
-    INFO(r.err);
-    REQUIRE(r.exit_code == 0);
-    require_same_map(full / "map.vdb", out / "map.vdb");
-    CHECK(read_json(out / "report.json")["resumed_at_position"] == 6);
-    CHECK_FALSE(fs::exists(out / ".checkpoint.old"));
+    resume_renaming_ends_uninterrupted();
   }
   SECTION("killed after the second rename: the new checkpoint stands, the old copy goes") {
     write_text(out / ".checkpoint.old" / "checkpoint.json", "the old one, half removed");
-    const CommandResult r = resume_renaming();
-    INFO(r.err);
-    REQUIRE(r.exit_code == 0);
-    require_same_map(full / "map.vdb", out / "map.vdb");
-    CHECK(read_json(out / "report.json")["resumed_at_position"] == 6);
-    CHECK_FALSE(fs::exists(out / ".checkpoint.old"));
+    resume_renaming_ends_uninterrupted();
   }
 
   SECTION(
