@@ -55,10 +55,10 @@ InputError wrong_count(const fs::path& path, int line, std::size_t expected, std
                                        "), found " + std::to_string(found));
 }
 
-Eigen::Matrix4d row_major(const std::vector<double>& v, std::size_t at) {
+Eigen::Matrix4d row_major(const std::vector<double>& v) {
   Eigen::Matrix4d m;
   for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) m(r, c) = v[at + r * 4 + c];
+    for (int c = 0; c < 4; ++c) m(r, c) = v[r * 4 + c];
   return m;
 }
 
@@ -108,7 +108,7 @@ std::vector<TrajectoryPose> read_matrix_per_line(const fs::path& path) {
   for (const auto& [line, text] : content_lines(path)) {
     const std::vector<double> v = numbers_of(path, line, text);
     if (v.size() != 16) throw wrong_count(path, line, 16, v.size(), "a row-major 4x4");
-    poses.push_back({pose_from_matrix(row_major(v, 0)), line, 0});
+    poses.push_back({pose_from_matrix(row_major(v)), line, 0});
   }
   return poses;
 }
@@ -118,9 +118,8 @@ std::vector<TrajectoryPose> read_log_trajectory(const fs::path& path) {
   std::vector<TrajectoryPose> poses;
   for (std::size_t i = 0; i < lines.size(); i += 5) {
     const int header = lines[i].first;
-    if (numbers_of(path, header, lines[i].second).size() != 3)
-      throw wrong_count(path, header, 3, numbers_of(path, header, lines[i].second).size(),
-                        "the frame's metadata line");
+    const std::size_t metadata = numbers_of(path, header, lines[i].second).size();
+    if (metadata != 3) throw wrong_count(path, header, 3, metadata, "the frame's metadata line");
     if (i + 4 >= lines.size())
       throw InputError(path.string(), "line " + std::to_string(header) +
                                           ": the trajectory ends inside this frame's 4x4");
@@ -130,7 +129,7 @@ std::vector<TrajectoryPose> read_log_trajectory(const fs::path& path) {
       if (row.size() != 4) throw wrong_count(path, lines[i + r].first, 4, row.size(), "a 4x4 row");
       m.insert(m.end(), row.begin(), row.end());
     }
-    poses.push_back({pose_from_matrix(row_major(m, 0)), header, 0});
+    poses.push_back({pose_from_matrix(row_major(m)), header, 0});
   }
   return poses;
 }
