@@ -163,6 +163,22 @@ DirectorySwap write_checkpoint(const fs::path& out, const Mapper& mapper,
   return replace_directory(fresh, out / "checkpoint");
 }
 
+// Throws InputError naming `file` unless the run recorded there (`saved` options, `saved_frames`
+// in the sequence and `saved_selected` chosen) is this one; `run` names it in the message, e.g.
+// "interrupted run" / "checkpoint" or "finished run".
+void require_same_run(const fs::path& file, const nlohmann::json& saved,
+                      const nlohmann::ordered_json& options, const nlohmann::json& saved_frames,
+                      std::size_t saved_selected, std::size_t in_sequence, std::size_t selected,
+                      const std::string& run, const std::string& record) {
+  const std::string diff = option_differences(saved, options, "the " + record);
+  if (!diff.empty())
+    throw InputError(file.string(), "options differ from the " + run + "'s: " + diff);
+  if (saved_frames.get<std::size_t>() != in_sequence || saved_selected != selected)
+    throw InputError(file.string(), "the sequence changed since the " + record + " (" +
+                                        saved_frames.dump() + " frames then, " +
+                                        std::to_string(in_sequence) + " now)");
+}
+
 // checkpoint.json of `dir` (a --resume directory) after checking that it belongs to this run:
 // same options, same sequence length and frame selection; nullopt when there is none (after
 // recovering one that a kill left aside mid-swap).
@@ -176,14 +192,9 @@ std::optional<nlohmann::json> read_checkpoint(const fs::path& dir,
   nlohmann::json c;
   try {
     c = nlohmann::json::parse(in);
-    const std::string diff = option_differences(c.at("options"), options, "the checkpoint");
-    if (!diff.empty())
-      throw InputError(file.string(), "options differ from the interrupted run's: " + diff);
-    if (c.at("frames_in_sequence").get<std::size_t>() != in_sequence ||
-        c.at("frames_selected").get<std::size_t>() != selected)
-      throw InputError(file.string(), "the sequence changed since the checkpoint (" +
-                                          c.at("frames_in_sequence").dump() + " frames then, " +
-                                          std::to_string(in_sequence) + " now)");
+    require_same_run(file, c.at("options"), options, c.at("frames_in_sequence"),
+                     c.at("frames_selected").get<std::size_t>(), in_sequence, selected,
+                     "interrupted run", "checkpoint");
     if (c.at("next_position").get<std::size_t>() > selected)
       throw InputError(file.string(), "next_position lies beyond the selected frames");
   } catch (const nlohmann::json::exception& e) {
@@ -205,14 +216,9 @@ bool finished_before(const fs::path& out, const nlohmann::ordered_json& options,
       throw InputError(file.string(),
                        "finished outputs of a run that recorded no options; "
                        "remove them or write elsewhere");
-    const std::string diff = option_differences(r.at("run_options"), options, "the finished run");
-    if (!diff.empty())
-      throw InputError(file.string(), "options differ from the finished run's: " + diff);
-    if (r.at("frames").at("in_sequence").get<std::size_t>() != in_sequence ||
-        r.at("frames").at("selected").get<std::size_t>() != selected)
-      throw InputError(file.string(), "the sequence changed since the finished run (" +
-                                          r.at("frames").at("in_sequence").dump() +
-                                          " frames then, " + std::to_string(in_sequence) + " now)");
+    require_same_run(file, r.at("run_options"), options, r.at("frames").at("in_sequence"),
+                     r.at("frames").at("selected").get<std::size_t>(), in_sequence, selected,
+                     "finished run", "finished run");
   } catch (const nlohmann::json::exception& e) {
     throw InputError(file.string(), std::string("malformed report: ") + e.what());
   }
