@@ -488,6 +488,9 @@ void run(const ReconstructArgs& a) {
   auto t0 = std::chrono::steady_clock::now();
   const Mesh mesh = mapper.mesh(mesh_color);
   const double mesh_ms = seconds_since(t0) * 1000;
+  // The instance table as instances.json lists it (ids that own voxels, and merged ones).
+  const nlohmann::json instances = mapper.instances_json();
+  const std::size_t listed_instances = instances["instances"].size();
   // Every output is staged, then moved in: a failed write (disk full) keeps all previous outputs.
   const fs::path staging = out / ".outputs.tmp";
   fs::remove_all(staging, ec);
@@ -501,8 +504,7 @@ void run(const ReconstructArgs& a) {
   try {
     write_ply(staging / "mesh.ply", mesh);
     mapper.save(staging / "map.vdb");
-    if (segmentation)
-      write_text_atomically(staging / "instances.json", mapper.instances_json().dump(1) + "\n");
+    if (segmentation) write_text_atomically(staging / "instances.json", instances.dump(1) + "\n");
 
     const double k = 1.0 / integrated;
     nlohmann::json report = {
@@ -528,7 +530,7 @@ void run(const ReconstructArgs& a) {
            static_cast<double>(mapper.core_memory_bytes()) /
                std::max<std::size_t>(1, mapper.leaf_count() * 512)},
           // As listed in instances.json (ids that own voxels, and merged ones); every id issued.
-          {"instances", mapper.instances_json()["instances"].size()},
+          {"instances", listed_instances},
           {"instance_ids_issued", mapper.instances().size()}}},
         {"mesh", {{"vertices", mesh.vertices.size()}, {"faces", mesh.faces.size()}}},
         {"timings_ms_per_frame",
@@ -568,7 +570,7 @@ void run(const ReconstructArgs& a) {
       "%d frames integrated (%d skipped) in %.1f s, %.1f frames/s; %zu voxels, %zu instances -> "
       "%s\n",
       integrated, skipped_pose + skipped_bad, loop_s, integrated / loop_s,
-      mapper.observed_voxel_count(), mapper.instances().size(), out.string().c_str());
+      mapper.observed_voxel_count(), listed_instances, out.string().c_str());
 }
 
 }  // namespace
