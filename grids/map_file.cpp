@@ -1,8 +1,13 @@
 #include "grids/map_file.h"
 
-#include <cmath>
-
 #include <openvdb/io/Stream.h>
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <ostream>
+#include <streambuf>
 
 #include "grids/vdb_guard.h"
 #include "io/atomic_file.h"
@@ -10,6 +15,53 @@
 
 namespace pvdb {
 namespace fs = std::filesystem;
+
+namespace {
+// Where OpenVDB's header keeps the file's UUID (36 ASCII characters): after the magic number
+// (8 bytes), the file version and the library's major and minor versions (4 bytes each) and the
+// grid-offsets flag (1 byte).
+constexpr std::streamoff kUuidOffset = 21;
+constexpr std::size_t kUuidLength = 36;
+
+// Passes every byte on to `sink` and hashes all but the UUID (FNV-1a, two 64-bit lanes).
+class HashingBuffer : public std::streambuf {
+ public:
+  explicit HashingBuffer(std::streambuf* sink) : sink_(sink) {}
+  // "xxxxxxxx-xxxx-5xxx-8xxx-xxxxxxxxxxxx" from the hash (a name-based UUID layout).
+  std::string uuid() const {
+    char text[kUuidLength + 1];
+    const std::uint64_t a = lanes_[0], b = lanes_[1];
+    std::snprintf(text, sizeof text, "%08x-%04x-5%03x-8%03x-%012llx",
+                  static_cast<unsigned>(a >> 32), static_cast<unsigned>((a >> 16) & 0xffff),
+                  static_cast<unsigned>(a & 0xfff), static_cast<unsigned>((b >> 48) & 0xfff),
+                  static_cast<unsigned long long>(b & 0xffffffffffffULL));
+    return text;
+  }
+
+ protected:
+  int_type overflow(int_type c) override {
+    if (traits_type::eq_int_type(c, traits_type::eof())) return traits_type::not_eof(c);
+    const char byte = traits_type::to_char_type(c);
+    return xsputn(&byte, 1) == 1 ? c : traits_type::eof();
+  }
+  std::streamsize xsputn(const char* data, std::streamsize n) override {
+    for (std::streamsize i = 0; i < n; ++i, ++position_) {
+      if (position_ >= kUuidOffset && position_ < kUuidOffset + std::streamoff(kUuidLength))
+        continue;
+      const auto byte = static_cast<unsigned char>(data[i]);
+      lanes_[0] = (lanes_[0] ^ byte) * 0x100000001b3ULL;
+      lanes_[1] = (lanes_[1] ^ byte) * 0x100000001b3ULL;
+    }
+    return sink_->sputn(data, n);
+  }
+  int sync() override { return sink_->pubsync(); }
+
+ private:
+  std::streambuf* sink_;
+  std::streamoff position_ = 0;
+  std::array<std::uint64_t, 2> lanes_{0xcbf29ce484222325ULL, 0x84222325cbf29ce4ULL};
+};
+}  // namespace
 
 void save_map(const fs::path& path, const MapFile& map) {
   const MapGrids& g = map.grids;
@@ -30,13 +82,22 @@ void save_map(const fs::path& path, const MapFile& map) {
   meta.insertMeta("options", openvdb::StringMetadata(map.options_json));
   meta.insertMeta("instances", openvdb::StringMetadata(map.instances_json));
   // Through our checked stream: OpenVDB's io::File ignores stream failures (a full disk would
-  // leave a cut-short file without an error); write_atomically reports them.
+  // leave a cut-short file without an error); write_atomically reports them. OpenVDB stamps each
+  // file with a random UUID; ours is a hash of the content, so the same map gives the same bytes.
   write_atomically(path, [&](std::ostream& out) {
+    HashingBuffer hashing(out.rdbuf());
+    std::ostream hashed(&hashing);
     try {
-      openvdb::io::Stream(out).write(grids, meta);
+      openvdb::io::Stream(hashed).write(grids, meta);
     } catch (const openvdb::Exception& e) {
       throw InputError(path.string(), std::string("cannot write map: ") + e.what());
     }
+    hashed.flush();
+    if (!hashed) throw InputError(path.string(), "write failed (disk full?)");
+    const std::streampos end = out.tellp();
+    out.seekp(kUuidOffset);
+    out.write(hashing.uuid().data(), kUuidLength);
+    out.seekp(end);
   });
 }
 
@@ -83,7 +144,7 @@ auto require_meta(const openvdb::MetaMap& meta, const std::string& name, const f
 
 MapFile load_map(const fs::path& path) {
   openvdb::initialize();
-  if (!fs::exists(path)) throw InputError(path.string(), "map file is missing");
+  if (!fs::exists(path)) throw MissingInputError(path.string(), "map file is missing");
   // OpenVDB's reader trusts the file's lengths and counts (it allocates what they say and leaks
   // the nodes it was reading when it throws): check everything it will read first.
   check_vdb_file(path);

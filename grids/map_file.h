@@ -17,7 +17,8 @@ struct MapFile {
   std::string instances_json = "{}";
 };
 
-// Writes atomically (temporary file, then rename). Throws InputError naming the path on failure.
+// Writes atomically (temporary file, then rename); the same map gives the same bytes (the header's
+// UUID is a hash of the content, not random). Throws InputError naming the path on failure.
 void save_map(const std::filesystem::path& path, const MapFile& map);
 
 // Reads a map; throws InputError naming the file when it is missing, not a .vdb, lacks one of the

@@ -12,4 +12,10 @@ class InputError : public std::runtime_error {
       : std::runtime_error(where + ": " + problem) {}
 };
 
+// An input file or directory that does not exist (Python sees FileNotFoundError).
+class MissingInputError : public InputError {
+ public:
+  using InputError::InputError;
+};
+
 }  // namespace pvdb

@@ -42,7 +42,8 @@ ScanNetScene read_scannet_gt(const std::filesystem::path& dir, const std::string
   const std::filesystem::path segs_path = root / (scene + "_vh_clean_2.0.010000.segs.json");
   const std::filesystem::path aggregation_path = root / (scene + ".aggregation.json");
   for (const auto& p : {mesh_path, segs_path, aggregation_path}) {
-    if (!std::filesystem::exists(p)) throw InputError(p.string(), "ground-truth file not found");
+    if (!std::filesystem::exists(p))
+      throw MissingInputError(p.string(), "ground-truth file not found");
   }
 
   ScanNetScene result;

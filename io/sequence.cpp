@@ -84,7 +84,8 @@ const char* to_string(SequenceLayout layout) {
 }
 
 Sequence Sequence::open(const fs::path& dir, const SequenceOptions& options) {
-  if (!fs::is_directory(dir)) throw InputError(dir.string(), "sequence directory does not exist");
+  if (!fs::is_directory(dir))
+    throw MissingInputError(dir.string(), "sequence directory does not exist");
   Sequence s;
   s.root_ = dir;
   if (fs::is_directory(dir / "depth") && fs::is_directory(dir / "pose")) {
@@ -92,7 +93,7 @@ Sequence Sequence::open(const fs::path& dir, const SequenceOptions& options) {
     s.numbers_ = list_numbers(dir / "depth", "", ".png");
     const fs::path kd = dir / "intrinsic" / "intrinsic_depth.txt";
     const fs::path kc = dir / "intrinsic" / "intrinsic_color.txt";
-    if (!fs::exists(kd)) throw InputError(kd.string(), "depth intrinsics are missing");
+    if (!fs::exists(kd)) throw MissingInputError(kd.string(), "depth intrinsics are missing");
     s.depth_k_ = read_intrinsics_matrix(kd.string());
     s.color_k_ = fs::exists(kc) ? read_intrinsics_matrix(kc.string()) : s.depth_k_;
     s.has_color_ = fs::is_directory(dir / "color");
@@ -101,7 +102,7 @@ Sequence Sequence::open(const fs::path& dir, const SequenceOptions& options) {
     s.layout_ = SequenceLayout::kSevenScenes;
     s.numbers_ = list_numbers(dir, "frame-", ".depth.png");
     const fs::path k = dir / "camera-intrinsics.txt";
-    if (!fs::exists(k)) throw InputError(k.string(), "camera intrinsics are missing");
+    if (!fs::exists(k)) throw MissingInputError(k.string(), "camera intrinsics are missing");
     s.depth_k_ = read_intrinsics_matrix(k.string());
     s.color_k_ = s.depth_k_;
     s.has_color_ = !list_numbers(dir, "frame-", ".color.jpg").empty() ||
@@ -338,8 +339,8 @@ void Sequence::open_redwood() {
   layout_ = SequenceLayout::kRedwood;
   const fs::path k = root_ / "camera_intrinsic.json";
   if (!fs::exists(k))
-    throw InputError(k.string(),
-                     "camera intrinsics are missing (Open3D PinholeCameraIntrinsic JSON)");
+    throw MissingInputError(k.string(),
+                            "camera intrinsics are missing (Open3D PinholeCameraIntrinsic JSON)");
   const nlohmann::json j = read_json_file(k);
   try {
     const std::vector<double> m = j.at("intrinsic_matrix").get<std::vector<double>>();

@@ -19,7 +19,7 @@ namespace {
 std::vector<std::pair<int, std::string>> content_lines(const fs::path& path) {
   std::ifstream in(path);
   if (!in) {
-    if (!fs::exists(path)) throw InputError(path.string(), "file is missing");
+    if (!fs::exists(path)) throw MissingInputError(path.string(), "file is missing");
     throw InputError(path.string(), "cannot open file");
   }
   std::vector<std::pair<int, std::string>> lines;

@@ -141,12 +141,14 @@ TEST_CASE("reconstruct: map.vdb, mesh.ply and report.json of a generated room") 
   CHECK(green > 0.8 * on_green);
 }
 
-TEST_CASE("reconstruct: --threads 1 and --threads 2 give byte-identical meshes and maps") {
+TEST_CASE(
+    "reconstruct: --threads 1 and --threads 2 give byte-identical meshes and maps (the .vdb too)") {
   const Run& one = room_run("cli_out_t1", "--threads 1");
   const Run& two = room_run("cli_out_t2", "--threads 2");
   REQUIRE(one.result.exit_code == 0);
   REQUIRE(two.result.exit_code == 0);
   CHECK(read_text(one.out / "mesh.ply") == read_text(two.out / "mesh.ply"));
+  CHECK(read_text(one.out / "map.vdb") == read_text(two.out / "map.vdb"));
   const json a = read_json(one.out / "report.json"), b = read_json(two.out / "report.json");
   CHECK(a["map"]["observed_voxels"] == b["map"]["observed_voxels"]);
   CHECK(a["map"]["leaves"] == b["map"]["leaves"]);

@@ -7,6 +7,7 @@
 #include <openvdb/io/Stream.h>
 
 #include <catch2/catch.hpp>
+#include <cctype>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -163,6 +164,26 @@ TEST_CASE("maps written by save_map pass the .vdb check and load", "[grids][vdb_
     CHECK(loaded.grids.leaf_count() == 1);
     CHECK(loaded.grids.observed_voxel_count() == 3);
     CHECK(static_cast<bool>(loaded.grids.color) == color);
+  }
+}
+
+TEST_CASE("save_map writes the same bytes for the same map, a content UUID", "[grids][map]") {
+  const std::string first = saved_map_bytes(), again = saved_map_bytes();
+  CHECK(first == again);
+  pvdb::MapFile other = small_map(false);
+  other.instances_json = "{\"instances\": []}";
+  const fs::path path = pvdb::testing::fresh_dir("guard_other") / "map.vdb";
+  pvdb::save_map(path, other);
+  const std::string changed = pvdb::testing::read_text(path);
+  // The UUID (after magic, versions and the offsets flag) follows the content and keeps its form.
+  const std::string uuid = first.substr(21, 36), changed_uuid = changed.substr(21, 36);
+  CHECK(uuid != changed_uuid);
+  for (const std::string& u : {uuid, changed_uuid}) {
+    INFO(u);
+    for (std::size_t i = 0; i < u.size(); ++i) {
+      const bool hyphen = i == 8 || i == 13 || i == 18 || i == 23;
+      CHECK((hyphen ? u[i] == '-' : std::isxdigit(static_cast<unsigned char>(u[i])) != 0));
+    }
   }
 }
 
