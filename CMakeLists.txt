@@ -60,6 +60,11 @@ add_subdirectory(engine)
 add_subdirectory(evaluation)
 add_subdirectory(simulation)
 add_subdirectory(apps)
+# The Python module (pybind11). Left out of instrumented builds: a sanitized module cannot load
+# into Debian's uninstrumented interpreter.
+if(NOT PVDB_SANITIZE AND NOT PVDB_FUZZ)
+  add_subdirectory(python)
+endif()
 
 enable_testing()
 add_subdirectory(tests)

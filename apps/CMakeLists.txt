@@ -1,4 +1,11 @@
 # The panopticvdb command line: one executable, one file per subcommand.
-file(GLOB app_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_executable(panopticvdb ${app_sources})
-target_link_libraries(panopticvdb PRIVATE pvdb_engine pvdb_evaluation pvdb_simulation CLI11::CLI11)
+# The mapping flags (options.cpp) are a library of their own: the Python module takes the same
+# keywords with the same defaults and checks.
+add_library(pvdb_mapper_flags STATIC options.cpp)
+target_include_directories(pvdb_mapper_flags PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(pvdb_mapper_flags PUBLIC pvdb_engine CLI11::CLI11)
+
+file(GLOB app_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
+add_executable(panopticvdb main.cpp ${app_sources})
+target_link_libraries(panopticvdb PRIVATE pvdb_mapper_flags pvdb_engine pvdb_evaluation
+                                          pvdb_simulation CLI11::CLI11)

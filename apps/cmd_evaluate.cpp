@@ -1,17 +1,15 @@
 // `panopticvdb evaluate`: 3D panoptic quality of a reconstruction on ScanNet ground truth.
-#include <algorithm>
-#include <cctype>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
-#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "apps/commands.h"
-#include "engine/mapper.h"
 #include "evaluation/panoptic_quality.h"
+#include "evaluation/prediction.h"
 #include "evaluation/report.h"
 #include "evaluation/transfer.h"
 #include "io/atomic_file.h"
@@ -82,25 +80,9 @@ std::filesystem::path per_scene(const std::string& option, const std::string& pa
   return path;
 }
 
-evaluation::LabelledPoints read_prediction(const std::filesystem::path& path) {
-  std::string extension = path.extension().string();
-  std::transform(extension.begin(), extension.end(), extension.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  if (extension != ".ply" && extension != ".vdb") {
-    throw InputError(path.string(),
-                     "unsupported prediction format (expected a .ply mesh with vertex "
-                     "properties instance and label, or a .vdb map)");
-  }
-  if (!std::filesystem::exists(path)) throw InputError(path.string(), "prediction not found");
-  if (extension == ".ply") return evaluation::read_labelled_ply(path);
-  // A map: its surface, labelled by the voxel instances and the instance table's classes.
-  const Mesh mesh = Mapper::load(path).mesh();
-  return evaluation::LabelledPoints{mesh.vertices, mesh.instances, mesh.labels};
-}
-
 void run_evaluate(const EvaluateOptions& o) {
   if (!std::filesystem::is_directory(o.gt_dir)) {
-    throw InputError(o.gt_dir, "ground-truth directory not found");
+    throw MissingInputError(o.gt_dir, "ground-truth directory not found");
   }
   if (o.prediction.empty() && o.export_gt.empty()) {
     throw InputError("evaluate", "--prediction is required (unless only --export-gt is wanted)");
@@ -112,8 +94,8 @@ void run_evaluate(const EvaluateOptions& o) {
       o.protocol == "tut" ? evaluation::Protocol::kTut : evaluation::Protocol::kDefault;
 
   // The paper's evaluator transfers labels with no distance limit; ours cuts at 0.10 m.
-  const bool limited = o.max_distance > 0 || protocol == evaluation::Protocol::kDefault;
-  const double max_distance = o.max_distance > 0 ? o.max_distance : limited ? 0.10 : 0.0;
+  const double max_distance = evaluation::transfer_limit(protocol, o.max_distance);
+  const bool limited = std::isfinite(max_distance);
   // "0.10 m" for two-decimal limits, every digit otherwise (0.005 must not read "0.00 m").
   char metres[32];
   std::snprintf(metres, sizeof metres, "%.2f m", max_distance);
@@ -128,10 +110,9 @@ void run_evaluate(const EvaluateOptions& o) {
     }
     if (o.prediction.empty()) continue;
     const evaluation::LabelledPoints prediction =
-        read_prediction(per_scene("--prediction", o.prediction, scene, scenes.size()));
-    const evaluation::Transfer transfer = evaluation::transfer_labels(
-        prediction, gt.mesh.vertices,
-        limited ? static_cast<float>(max_distance) : std::numeric_limits<float>::infinity());
+        evaluation::read_prediction(per_scene("--prediction", o.prediction, scene, scenes.size()));
+    const evaluation::Transfer transfer =
+        evaluation::transfer_labels(prediction, gt.mesh.vertices, static_cast<float>(max_distance));
     if (!o.colored_gt.empty()) {
       write_ply(per_scene("--colored-gt", o.colored_gt, scene, scenes.size()),
                 evaluation::colored_by_labels(gt.mesh, transfer.labels));

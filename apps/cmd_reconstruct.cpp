@@ -57,23 +57,6 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-std::unique_ptr<SegmentationReader> open_segmentation(const ReconstructArgs& a, const Sequence& seq) {
-  if (a.segmentation == "none") return nullptr;
-  const fs::path root = seq.root();
-  if (a.segmentation == "panoptic") {
-    const fs::path dir = a.segmentation_dir.empty() ? root / "panoptic" : fs::path(a.segmentation_dir);
-    const fs::path cats = a.categories.empty() ? root / "panoptic_categories.json" : fs::path(a.categories);
-    return make_panoptic_reader(dir, CategorySet::read_json(cats.string()));
-  }
-  if (a.segmentation == "scannet-gt") {
-    if (a.label_map.empty()) throw InputError("--label-map", "required with --segmentation scannet-gt");
-    const CategorySet cats = a.categories.empty() ? CategorySet::scannet20()
-                                                  : CategorySet::read_json(a.categories);
-    return make_scannet_gt_reader(root, read_label_table(a.label_map), cats);
-  }
-  throw InputError("--segmentation", "must be none, panoptic or scannet-gt, not '" + a.segmentation + "'");
-}
-
 // The options that decide a run's outputs, under their command-line flags (--truncation as
 // given, 0 = 3 voxels), then the mapper's own option record. A resumed run must give the same;
 // --threads, --checkpoint-every, --max-voxels, --frame-log and --resume may change.
@@ -249,7 +232,8 @@ void run(const ReconstructArgs& a) {
               << "), integrating depth only\n";
     options.with_color = false;
   }
-  auto segmentation = open_segmentation(a, seq);
+  auto segmentation = open_segmentation_reader(a.segmentation, seq.root(), a.segmentation_dir,
+                                               a.categories, a.label_map);
   const fs::path out(a.out);
   std::error_code ec;
   fs::create_directories(out, ec);

@@ -1,6 +1,7 @@
 #include "evaluation/panoptic_quality.h"
 
 #include <algorithm>
+#include <limits>
 #include <stdexcept>
 #include <unordered_map>
 
@@ -171,6 +172,11 @@ PanopticSummary summarize(const PanopticCounts& counts, const CategorySet& categ
   summary.things = mean(things);
   summary.stuff = mean(stuff);
   return summary;
+}
+
+double transfer_limit(Protocol protocol, double given) {
+  if (given > 0) return given;
+  return protocol == Protocol::kTut ? std::numeric_limits<double>::infinity() : 0.10;
 }
 
 }  // namespace pvdb::evaluation

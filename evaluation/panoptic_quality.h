@@ -30,6 +30,11 @@ enum class Protocol { kDefault, kTut };
 
 inline constexpr std::size_t kMinSegmentVertices = 100;
 
+// How far (metres) a GT vertex may lie from the prediction and still take its labels: `given`
+// when positive, else the protocol's own: 0.10 m by default, none (+inf) under kTut, as the
+// paper's evaluator transfers.
+double transfer_limit(Protocol protocol, double given);
+
 struct ClassCounts {
   long long tp = 0, fp = 0, fn = 0;
   double iou_sum = 0;  // over TPs

@@ -22,7 +22,7 @@ std::vector<unsigned char> read_bytes(const std::string& path) {
   std::error_code ec;
   const std::uintmax_t size = std::filesystem::file_size(path, ec);
   if (ec) {
-    if (!std::filesystem::exists(path)) throw InputError(path, "file is missing");
+    if (!std::filesystem::exists(path)) throw MissingInputError(path, "file is missing");
     throw InputError(path, "cannot open file (" + ec.message() + ")");
   }
   if (size == 0) throw InputError(path, "cannot decode image (empty file)");
@@ -159,6 +159,10 @@ cv::Mat read_depth(const std::string& path, double units_per_metre, int expected
                                ", expected " + std::to_string(expected_width) + "x" +
                                std::to_string(expected_height));
   }
+  return depth_to_metres(raw, units_per_metre);
+}
+
+cv::Mat depth_to_metres(const cv::Mat& raw, double units_per_metre) {
   cv::Mat metres(raw.rows, raw.cols, CV_32F);
   for (int v = 0; v < raw.rows; ++v) {
     const std::uint16_t* in = raw.ptr<std::uint16_t>(v);

@@ -14,6 +14,8 @@ std::optional<cv::Size> image_size(const std::string& path);
 // 65535 (7-Scenes' invalid) become 0.
 cv::Mat read_depth(const std::string& path, double units_per_metre, int expected_width = 0,
                    int expected_height = 0);
+// The same conversion of a CV_16U image already in memory.
+cv::Mat depth_to_metres(const cv::Mat& raw, double units_per_metre);
 
 // 8-bit colour image -> CV_8UC3 in RGB order.
 cv::Mat read_color_rgb(const std::string& path);

@@ -50,7 +50,8 @@ class PanopticReader : public SegmentationReader {
  public:
   PanopticReader(fs::path dir, CategorySet categories)
       : dir_(std::move(dir)), categories_(std::move(categories)) {
-    if (!fs::is_directory(dir_)) throw InputError(dir_.string(), "segmentation directory does not exist");
+    if (!fs::is_directory(dir_))
+      throw MissingInputError(dir_.string(), "segmentation directory does not exist");
   }
 
   SegmentationFrame read(int number, const Intrinsics& depth_k,
@@ -60,7 +61,7 @@ class PanopticReader : public SegmentationReader {
     const cv::Mat rgb = read_label_image(png.string());
     if (rgb.type() != CV_8UC3) throw InputError(png.string(), "COCO panoptic PNG must be 8-bit RGB");
     std::ifstream in(json_path);
-    if (!in) throw InputError(json_path.string(), "segments JSON is missing");
+    if (!in) throw MissingInputError(json_path.string(), "segments JSON is missing");
     nlohmann::json j;
     try {
       in >> j;
@@ -141,7 +142,8 @@ class ScanNetGtReader : public SegmentationReader {
       : root_(std::move(root)), table_(std::move(table)), categories_(std::move(categories)) {
     for (const char* d : {"label-filt", "instance-filt"})
       if (!fs::is_directory(root_ / d))
-        throw InputError((root_ / d).string(), "ScanNet 2D ground-truth directory does not exist");
+        throw MissingInputError((root_ / d).string(),
+                                "ScanNet 2D ground-truth directory does not exist");
   }
 
   SegmentationFrame read(int number, const Intrinsics& depth_k,
@@ -229,6 +231,28 @@ std::unique_ptr<SegmentationReader> make_panoptic_reader(const fs::path& dir, Ca
 std::unique_ptr<SegmentationReader> make_scannet_gt_reader(const fs::path& sequence, LabelTable table,
                                                            CategorySet categories) {
   return std::make_unique<ScanNetGtReader>(sequence, std::move(table), std::move(categories));
+}
+
+std::unique_ptr<SegmentationReader> open_segmentation_reader(const std::string& kind,
+                                                             const fs::path& root,
+                                                             const std::string& dir,
+                                                             const std::string& categories,
+                                                             const std::string& label_map) {
+  if (kind == "none") return nullptr;
+  if (kind == "panoptic") {
+    const fs::path folder = dir.empty() ? root / "panoptic" : fs::path(dir);
+    const fs::path cats =
+        categories.empty() ? root / "panoptic_categories.json" : fs::path(categories);
+    return make_panoptic_reader(folder, CategorySet::read_json(cats.string()));
+  }
+  if (kind == "scannet-gt") {
+    if (label_map.empty())
+      throw InputError("--label-map", "required with --segmentation scannet-gt");
+    const CategorySet cats =
+        categories.empty() ? CategorySet::scannet20() : CategorySet::read_json(categories);
+    return make_scannet_gt_reader(root, read_label_table(label_map), cats);
+  }
+  throw InputError("--segmentation", "must be none, panoptic or scannet-gt, not '" + kind + "'");
 }
 
 }  // namespace pvdb

@@ -9,6 +9,7 @@
 // categories, ids missing from the JSON) make the segment void and add a warning.
 #include <filesystem>
 #include <memory>
+#include <string>
 
 #include "io/camera.h"
 #include "io/categories.h"
@@ -32,6 +33,15 @@ std::unique_ptr<SegmentationReader> make_panoptic_reader(const std::filesystem::
 std::unique_ptr<SegmentationReader> make_scannet_gt_reader(const std::filesystem::path& sequence,
                                                            LabelTable table,
                                                            CategorySet categories);
+
+// The reader reconstruct's --segmentation KIND (none | panoptic | scannet-gt) opens for the
+// sequence at `root`, with --segmentation-dir, --categories and --label-map (empty: defaults);
+// null for none. Throws InputError naming the option or file.
+std::unique_ptr<SegmentationReader> open_segmentation_reader(const std::string& kind,
+                                                             const std::filesystem::path& root,
+                                                             const std::string& dir,
+                                                             const std::string& categories,
+                                                             const std::string& label_map);
 
 // Maps a CV_32S label image onto the depth grid through `label_k` (the colour camera; scaled per
 // axis to the label image's size when its width/height are known); identity when the label image

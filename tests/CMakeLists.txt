@@ -27,3 +27,13 @@ foreach(source ${test_sources})
   endif()
   catch_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endforeach()
+
+# The Python module's tests (Debian's pytest), against the module in build/python and the CLI.
+if(TARGET pvdb_python)
+  add_test(NAME python_module
+           COMMAND ${PVDB_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                   ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python_module PROPERTIES
+    TIMEOUT 600
+    ENVIRONMENT "PYTHONPATH=${PVDB_PYTHON_DIR};PVDB_CLI=$<TARGET_FILE:panopticvdb>;PVDB_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endif()
