@@ -6,6 +6,7 @@
 
 int main(int argc, char** argv) {
   CLI::App app{"PanopticVDB: online panoptic 3D reconstruction as a linear assignment problem"};
+  app.set_version_flag("--version", "panopticvdb " PVDB_VERSION);
   app.require_subcommand(1);
   pvdb::apps::add_reconstruct_command(app);
   pvdb::apps::add_mesh_command(app);
