@@ -18,8 +18,10 @@ if(CCACHE_PROGRAM)
       CCACHE_NOHASHDIR=true ${CCACHE_PROGRAM})
 endif()
 
-# Debian ships OpenVDB's find module here rather than a config package.
-list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB /usr/lib/cmake/OpenVDB)
+# Debian ships OpenVDB's find module here rather than a config package (the installed
+# PanopticVDBConfig.cmake looks in the same places).
+set(PVDB_OPENVDB_MODULE_DIRS /usr/lib/x86_64-linux-gnu/cmake/OpenVDB /usr/lib/cmake/OpenVDB)
+list(APPEND CMAKE_MODULE_PATH ${PVDB_OPENVDB_MODULE_DIRS})
 find_package(OpenVDB REQUIRED)
 # The .vdb check (grids/vdb_guard.cpp) decompresses chunks with the codecs OpenVDB uses.
 find_package(Blosc REQUIRED)
@@ -60,6 +62,60 @@ add_subdirectory(engine)
 add_subdirectory(evaluation)
 add_subdirectory(simulation)
 add_subdirectory(apps)
+
+# --- The installable package -------------------------------------------------------------------
+# `cmake --install` puts one shared library, libpanopticvdb.so, made of the objects of the static
+# libraries above (nothing is compiled twice; the CLI and the tests keep linking the static ones),
+# the library headers under include/panopticvdb/ in their folders ("engine/mapper.h"), the CLI,
+# and a CMake package: find_package(PanopticVDB) gives PanopticVDB::panopticvdb (the library) and
+# PanopticVDB::cli (the executable). The decoders and codecs the library uses privately (libspng,
+# TurboJPEG, Blosc, zlib, nanoflann) stay out of its interface; the consumer needs only what the
+# headers include: OpenVDB (with TBB), Eigen, OpenCV core and nlohmann_json.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+set(pvdb_static_libraries pvdb_io pvdb_association pvdb_grids pvdb_engine pvdb_evaluation
+    pvdb_simulation)
+add_library(panopticvdb_lib SHARED)
+foreach(library ${pvdb_static_libraries})
+  target_sources(panopticvdb_lib PRIVATE $<TARGET_OBJECTS:${library}>)
+endforeach()
+# Linked privately for their own (private) link dependencies only: every symbol is already in
+# the objects, so the linker takes nothing from these archives.
+target_link_libraries(panopticvdb_lib
+  PRIVATE ${pvdb_static_libraries}
+  PUBLIC OpenVDB::openvdb TBB::tbb Eigen3::Eigen opencv_core nlohmann_json::nlohmann_json)
+target_include_directories(panopticvdb_lib INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/panopticvdb>)
+target_compile_features(panopticvdb_lib INTERFACE cxx_std_17)
+# 0.x: any minor release may change the ABI.
+set_target_properties(panopticvdb_lib PROPERTIES OUTPUT_NAME panopticvdb EXPORT_NAME panopticvdb
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+set_target_properties(panopticvdb PROPERTIES EXPORT_NAME cli)
+
+install(TARGETS panopticvdb_lib panopticvdb EXPORT PanopticVDBTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# Every library header (the contract of each is its opening comment); apps/ is the CLI's own.
+foreach(folder io association grids engine evaluation simulation)
+  install(DIRECTORY ${folder}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/panopticvdb/${folder}
+          FILES_MATCHING PATTERN "*.h")
+endforeach()
+set(PVDB_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/PanopticVDB)
+install(EXPORT PanopticVDBTargets NAMESPACE PanopticVDB:: DESTINATION ${PVDB_CMAKE_INSTALL_DIR})
+configure_package_config_file(cmake/PanopticVDBConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/PanopticVDBConfig.cmake INSTALL_DESTINATION ${PVDB_CMAKE_INSTALL_DIR})
+# 0.x: only the same minor version is compatible.
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/PanopticVDBConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/PanopticVDBConfig.cmake
+              ${PROJECT_BINARY_DIR}/PanopticVDBConfigVersion.cmake
+        DESTINATION ${PVDB_CMAKE_INSTALL_DIR})
+# Where a Python module built here belongs (Debian's python3 reads lib/python3/dist-packages
+# under /usr; other prefixes need a PYTHONPATH or their own value), e.g.
+# install(TARGETS <module> LIBRARY DESTINATION ${PVDB_PYTHON_INSTALL_DIR}).
+set(PVDB_PYTHON_INSTALL_DIR lib/python3/dist-packages CACHE STRING
+    "Install directory of the Python module, relative to CMAKE_INSTALL_PREFIX")
 
 enable_testing()
 add_subdirectory(tests)
