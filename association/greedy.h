@@ -1,5 +1,6 @@
 #pragma once
-// PanopticFusion's greedy association, the baseline the LAP is compared with.
+// PanopticFusion's greedy association, the baseline the LAP is compared with. A pure function:
+// ties are broken by index, so the same scores always give the same matches.
 #include <cstdint>
 #include <vector>
 

@@ -1,6 +1,7 @@
 #pragma once
 // Match likelihoods between a frame's detections (rows) and the map's visible instances
-// (columns), computed from a Contingency in O(D * T).
+// (columns), computed from a Contingency in O(D * T). Pure functions; an inconsistent table is
+// a std::invalid_argument, not a wrong matrix.
 #include <Eigen/Core>
 #include <vector>
 

@@ -1,6 +1,7 @@
 #pragma once
 // Outlier rejection of a detection's voxels before association (the paper tried both; off by
-// default). Voxels are integer index coordinates; the result marks the voxels to keep.
+// default). Voxels are integer index coordinates; the result marks the voxels to keep, one flag
+// per input voxel, and depends only on the set of voxels given.
 #include <array>
 #include <cstdint>
 #include <string>

@@ -1,6 +1,8 @@
 #pragma once
 // Drops outlier voxels of each detection (DBSCAN or a Gaussian interval, association/outliers.h)
-// after pass 1: they are unlabelled for the vote and removed from the contingency table.
+// after pass 1: they are unlabelled for the vote and removed from the contingency table, which
+// stays consistent (association::check). Internal to the engine (pulls in OpenVDB); the result
+// does not depend on the thread count.
 #include <cstdint>
 #include <vector>
 

@@ -1,6 +1,7 @@
 #pragma once
 // Projective TSDF integration of one posed depth frame over the leaves its truncation band
-// touches, and the per-voxel instance vote that follows association. Internal to the engine
+// touches, and the per-voxel instance vote that follows association. Both passes run in parallel
+// over leaves and give the same grids and counts for any thread count. Internal to the engine
 // (pulls in OpenVDB through grids/map_grids.h).
 #include <Eigen/Core>
 #include <cstdint>

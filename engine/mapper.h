@@ -2,6 +2,8 @@
 // The Mapper runs one posed RGB-D frame (with an optional 2D panoptic segmentation) end to end:
 // preprocess -> band leaves -> pass 1 (TSDF + contingency) -> association -> pass 2 (votes) ->
 // class votes. It owns the map. OpenVDB stays behind the pimpl, so this header is cheap.
+// Deterministic: the same frames and options give the same map, mesh and .vdb bytes for any
+// thread count (TBB runs inside each call). Calls on one Mapper must not overlap.
 #include <Eigen/Core>
 #include <filesystem>
 #include <memory>

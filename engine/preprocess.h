@@ -1,6 +1,6 @@
 #pragma once
 // Frame preprocessing: depth range and resolution control. Images come in on the depth camera's
-// grid and leave on the (possibly decimated) integration grid.
+// grid and leave on the (possibly decimated) integration grid. Pure functions of their inputs.
 #include <opencv2/core.hpp>
 
 #include "io/camera.h"

@@ -1,6 +1,7 @@
 #pragma once
 // Panoptic quality reports: a JSON document (`all`, `things`, `stuff` with PQ/SQ/RQ in percent,
-// and `classes`) and a markdown table.
+// and `classes`) and a markdown table. Pure functions of the summary: the same summary gives the
+// same bytes.
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>

@@ -1,7 +1,9 @@
 #pragma once
 // .vdb map files: plain OpenVDB files holding the grids tsdf, weight, instance, instance_weight
 // (+ color) with file metadata: voxel_size, truncation, format_version, and two JSON strings
-// (options used, instance table) owned by the caller.
+// (options used, instance table) owned by the caller. Saving is atomic (the old file or the new
+// one, never a mix); loading checks the file's bytes first (grids/vdb_guard.h), so a corrupt or
+// foreign file is one InputError naming it, never a crash or a huge allocation.
 #include <filesystem>
 #include <string>
 

@@ -2,7 +2,8 @@
 // The map's storage: OpenVDB grids sharing one topology and one transform. Voxel centres sit at
 // integer index coordinates (world = voxel_size * ijk). A voxel is observed iff its weight > 0;
 // observed voxels are active in every grid, unobserved ones hold the background values.
-// Include only from .cpp files: this pulls in OpenVDB's core headers.
+// Heavy: this pulls in OpenVDB's core headers, so include it from .cpp files; engine/mapper.h is
+// the light way in.
 #include <cstdint>
 #include <string>
 #include <vector>

@@ -1,6 +1,7 @@
 #pragma once
 // Pinhole intrinsics of an image grid (OpenCV convention: x right, y down, z forward; pixel
-// centres at integer coordinates).
+// centres at integer coordinates). A plain value; its one reader throws InputError naming the
+// file, never returns a half-read matrix.
 #include <string>
 
 namespace pvdb {

@@ -1,7 +1,8 @@
 #pragma once
 // Category sets: which category ids exist, their names, and which are things (countable
 // instances) or stuff (one segment per class). Ids are those of the segmentation's own set
-// (for ScanNet: nyu40 ids of the 20 benchmark classes).
+// (for ScanNet: nyu40 ids of the 20 benchmark classes). A set never holds an id twice; lookups
+// of unknown ids return nullptr rather than throw.
 #include <string>
 #include <vector>
 

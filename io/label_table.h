@@ -4,7 +4,8 @@
 //  - v2 `scannetv2-labels.combined.tsv`: `id`, `raw_category`, `category`, ..., `nyu40id`;
 //    names are `raw_category`
 // They map ScanNet raw category ids (label-filt images, labels.ply) and the raw names of
-// aggregation segGroups to nyu40 ids.
+// aggregation segGroups to nyu40 ids. Lookups never throw (0 = unannotated); a malformed file is
+// an InputError naming it.
 #include <filesystem>
 #include <string>
 #include <unordered_map>

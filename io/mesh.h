@@ -1,6 +1,7 @@
 #pragma once
 // A triangle mesh with the per-vertex attributes PanopticVDB exports (DESIGN.md: colour,
-// instance id with 0 = none, category label with 0 = void).
+// instance id with 0 = none, category label with 0 = void). A plain value; every attribute vector
+// is either empty or one entry per vertex, and faces index into `vertices`.
 #include <array>
 #include <cstdint>
 #include <vector>

@@ -1,6 +1,9 @@
 #pragma once
 // Camera-to-world poses as 4x4 text matrices (one row per line, ScanNet and 7-Scenes layout).
+// A bad pose (non-finite, non-rigid) is reported through Pose::status, never thrown; a missing or
+// malformed file is an InputError naming it.
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 

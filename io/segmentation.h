@@ -1,5 +1,7 @@
 #pragma once
-// A frame's 2D panoptic segmentation, independent of the file format it came from.
+// A frame's 2D panoptic segmentation, independent of the file format it came from: a segment
+// index per pixel and one record per segment. The readers (io/segmentation_reader.h) return it on
+// the depth grid with every index -1 or valid; the Mapper treats any other index as void.
 #include <cstdint>
 #include <string>
 #include <vector>

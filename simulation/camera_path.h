@@ -4,7 +4,8 @@
 // between min and max height above the floor and at least `clearance` from every surface in
 // its height band (min_height - clearance .. max_height + headroom), and sweeps yaw, pitch and roll
 // smoothly so walls, floor and furniture are all seen. Poses are camera-to-world in the OpenCV
-// camera convention (x right, y down, z forward); the world is +Z up.
+// camera convention (x right, y down, z forward); the world is +Z up. The same scene and options
+// (seed included) give the same path.
 #include <Eigen/Core>
 #include <cstdint>
 #include <vector>

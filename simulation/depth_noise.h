@@ -1,7 +1,8 @@
 #pragma once
 // A Kinect-like depth sensor model applied to rendered depth: axial Gaussian noise with
 // sigma(z) = sigma0 + sigma2 (z - z0)^2, pixels dropped at depth discontinuities, a valid range,
-// and millimetre quantisation into the uint16 depth images of the ScanNet layout.
+// and millimetre quantisation into the uint16 depth images of the ScanNet layout. Every random
+// draw comes from the Rng passed in, so its state fixes the output bytes.
 #include <opencv2/core.hpp>
 
 #include "simulation/random.h"

@@ -2,6 +2,8 @@
 // A simulated scene: one triangle mesh whose every vertex belongs to one labelled object and one
 // segment (a primitive part, like ScanNet's over-segmentation), cut into spatial chunks so the
 // renderer can skip what a camera cannot see. World frame: metres, +Z up, floor at z = 0.
+// Plain data: its makers (simulation/procedural.h, scene_from_scannet in simulation/simulate.h)
+// fill it, the renderer only reads it.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>

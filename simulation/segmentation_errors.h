@@ -9,6 +9,7 @@
 //  - large thing segments split in two across their major axis (over-segmentation), p = 0.15 s;
 //  - boundaries shift by a smooth random field of up to 4 s pixels;
 // and segment ids are random 24-bit numbers in every frame, as nothing links them across frames.
+// Every random draw comes from the Rng passed in, so its state fixes the output.
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <vector>
