@@ -27,3 +27,19 @@ foreach(source ${test_sources})
   endif()
   catch_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endforeach()
+
+# install_consumer: `cmake --install` into build/tests/install_consumer/prefix, then an
+# out-of-tree project (tests/consumer) finds the package there, builds against it and checks a
+# reconstruction and the installed CLI. Plain builds only: a sanitizer or fuzzer build's library
+# needs its instrumentation runtime in the consumer too, and scripts/tsan and scripts/fuzz build
+# only some targets, so the install would be incomplete.
+if(NOT PVDB_SANITIZE AND NOT PVDB_FUZZ)
+  add_test(NAME install_consumer
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                   -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                   -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
+                   -DCXX_COMPILER=${CMAKE_CXX_COMPILER} -DBUILD_TYPE=$<CONFIG>
+                   -DCCACHE=${CCACHE_PROGRAM} -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.cmake)
+  # The consumer build compiles on two cores.
+  set_tests_properties(install_consumer PROPERTIES TIMEOUT 900 PROCESSORS 2)
+endif()
