@@ -37,3 +37,21 @@ if(TARGET pvdb_python)
     TIMEOUT 600
     ENVIRONMENT "PYTHONPATH=${PVDB_PYTHON_DIR};PVDB_CLI=$<TARGET_FILE:panopticvdb>;PVDB_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endif()
+
+# install_consumer: `cmake --install` into build/tests/install_consumer/prefix, then an
+# out-of-tree project (tests/consumer) finds the package there, builds against it and checks a
+# reconstruction and the installed CLI. Plain builds only: a sanitizer or fuzzer build's library
+# needs its instrumentation runtime in the consumer too, and scripts/tsan and scripts/fuzz build
+# only some targets, so the install would be incomplete.
+if(NOT PVDB_SANITIZE AND NOT PVDB_FUZZ)
+  add_test(NAME install_consumer
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                   -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                   -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
+                   -DCXX_COMPILER=${CMAKE_CXX_COMPILER} -DBUILD_TYPE=$<CONFIG>
+                   -DCCACHE=${CCACHE_PROGRAM} -DPYTHON=${PVDB_PYTHON_EXECUTABLE}
+                   -DPYTHON_DIR=${PVDB_PYTHON_INSTALL_DIR}
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.cmake)
+  # The consumer build compiles on two cores.
+  set_tests_properties(install_consumer PROPERTIES TIMEOUT 900 PROCESSORS 2)
+endif()
