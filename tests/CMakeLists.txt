@@ -25,5 +25,12 @@ foreach(source ${test_sources})
     target_compile_definitions(${name} PRIVATE PVDB_CLI="$<TARGET_FILE:panopticvdb>")
     add_dependencies(${name} panopticvdb)
   endif()
-  catch_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  if(name STREQUAL "test_cli_batch_slurm")
+    # Brings up a private Slurm cluster (scripts/slurm_local) and runs three scenes through it:
+    # about a minute on two cores. Label `slurm`: scripts/sanitize leaves it out.
+    catch_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
+      PROPERTIES TIMEOUT 300 LABELS slurm)
+  else()
+    catch_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  endif()
 endforeach()
