@@ -1,5 +1,6 @@
 #pragma once
-// A frame's 2D panoptic segmentation, independent of the file format it came from.
+// A frame's panoptic segmentation, independent of the file format it came from: per pixel of an
+// image (SegmentationFrame) or per point of a scan (PointSegmentation).
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -18,6 +19,13 @@ struct SegmentationFrame {
   cv::Mat segment_index;          // CV_32S, -1 = void, else an index into `segments`
   std::vector<Segment> segments;
   std::vector<std::string> warnings;  // per-frame problems that made segments void
+};
+
+// Per-point labels of one scan, grouped into segments like the pixels of an image.
+struct PointSegmentation {
+  std::vector<std::int32_t> segment_of_point;  // -1 = void, else an index into `segments`
+  std::vector<Segment> segments;
+  std::vector<std::string> warnings;  // per-scan problems that made points void
 };
 
 }  // namespace pvdb

@@ -126,6 +126,23 @@ int main(int argc, char** argv) {
           R"({"segGroups": [{"objectId": 0, "label": "chair", "segments": [10]}, )"
           R"({"objectId": 1, "label": "floor", "segments": [20, 30]}]})");
 
+  // Point sequences: calib | poses | scan | labels (KITTI), categories | pose | PLY (points/).
+  {
+    const float points[2][4] = {{5, 0, 0, 0.5f}, {0, 6, -1, 0.1f}};
+    const std::uint32_t labels[2] = {10u | (3u << 16), 40u};
+    put(out, "fuzz_point_sequence", "kitti",
+        "P0: 1 0 0 0 0 1 0 0 0 0 1 0\nTr: 0 -1 0 0 0 0 -1 0 1 0 0 0\n" + kPartSeparator +
+            "1 0 0 0 0 1 0 0 0 0 1 0\n" + kPartSeparator +
+            std::string(reinterpret_cast<const char*>(points), sizeof points) + kPartSeparator +
+            std::string(reinterpret_cast<const char*>(labels), sizeof labels));
+    put(out, "fuzz_point_sequence", "points",
+        R"({"categories": [{"id": 1, "name": "car", "isthing": 1}, {"id": 9, "name": "road", "isthing": 0}]})" +
+            kPartSeparator + "1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n" + kPartSeparator +
+            "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+            "property float z\nproperty int label\nproperty int instance\nproperty float score\n"
+            "end_header\n1 2 3 1 4 0.5\n0 0 -2 9 0 1\n");
+  }
+
   pvdb::MapFile map;
   map.grids = pvdb::MapGrids::create(pvdb::MapSettings{0.05, 0.15, false});
   const auto leaves = map.grids.touch_leaves({openvdb::Coord(0, 0, 0)});
