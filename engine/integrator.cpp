@@ -8,7 +8,10 @@
 #include <atomic>
 #include <cmath>
 #include <map>
+#include <optional>
 #include <unordered_map>
+
+#include "engine/leaf_cells.h"
 
 namespace pvdb {
 
@@ -16,88 +19,18 @@ namespace {
 
 using openvdb::Coord;
 
-constexpr int kLeafDim = 8;
-constexpr int kLeafVoxels = 512;
+using detail::cell_of_key;
+using detail::CellCollector;
+using detail::kLeafDim;
+using detail::kLeafVoxels;
+using detail::leaf_of;
+using detail::origin_of_cell;
+using detail::walk_leaf_cells;
 
 struct Camera {
   Eigen::Matrix3d R;  // camera-to-world rotation
   Eigen::Vector3d t;  // camera centre in world
   explicit Camera(const Eigen::Matrix4d& T) : R(T.topLeftCorner<3, 3>()), t(T.topRightCorner<3, 1>()) {}
-};
-
-// Leaf cell containing the continuous voxel-index point q (voxel centres at integers).
-Coord leaf_of(const Eigen::Vector3d& q) {
-  return Coord(static_cast<int>(std::floor((q.x() + 0.5) / kLeafDim)),
-               static_cast<int>(std::floor((q.y() + 0.5) / kLeafDim)),
-               static_cast<int>(std::floor((q.z() + 0.5) / kLeafDim)));
-}
-
-Coord origin_of_cell(const Coord& cell) {
-  return Coord(cell.x() * kLeafDim, cell.y() * kLeafDim, cell.z() * kLeafDim);
-}
-
-// Calls visit(cell) for every leaf cell the segment a->b (voxel-index space) passes through,
-// in order (3D DDA over cells of kLeafDim voxels whose faces sit at k*8 - 0.5).
-template <typename Visit>
-void walk_leaf_cells(const Eigen::Vector3d& a, const Eigen::Vector3d& b, Visit&& visit) {
-  const Eigen::Vector3d pa = (a.array() + 0.5) / kLeafDim, pb = (b.array() + 0.5) / kLeafDim;
-  Coord cell(static_cast<int>(std::floor(pa.x())), static_cast<int>(std::floor(pa.y())),
-             static_cast<int>(std::floor(pa.z())));
-  const Coord last(static_cast<int>(std::floor(pb.x())), static_cast<int>(std::floor(pb.y())),
-                   static_cast<int>(std::floor(pb.z())));
-  const Eigen::Vector3d d = pb - pa;
-  int step[3];
-  double t_max[3], t_delta[3];
-  for (int i = 0; i < 3; ++i) {
-    step[i] = d[i] > 0 ? 1 : (d[i] < 0 ? -1 : 0);
-    if (step[i] == 0) {
-      t_max[i] = t_delta[i] = std::numeric_limits<double>::infinity();
-    } else {
-      const double boundary = step[i] > 0 ? cell[i] + 1.0 : static_cast<double>(cell[i]);
-      t_max[i] = (boundary - pa[i]) / d[i];
-      t_delta[i] = step[i] / d[i];
-    }
-  }
-  const int max_steps = std::abs(last.x() - cell.x()) + std::abs(last.y() - cell.y()) +
-                        std::abs(last.z() - cell.z());
-  visit(cell);
-  for (int s = 0; s < max_steps; ++s) {
-    const int axis = t_max[0] < t_max[1] ? (t_max[0] < t_max[2] ? 0 : 2) : (t_max[1] < t_max[2] ? 1 : 2);
-    if (t_max[axis] > 1.0) break;
-    cell[axis] += step[axis];
-    t_max[axis] += t_delta[axis];
-    visit(cell);
-  }
-}
-
-// Collects cells per thread, skipping immediate repeats (neighbouring pixels share leaves).
-// Packs a leaf cell into an integer key that sorts like the cell's (x, y, z).
-std::uint64_t cell_key(const Coord& c) {
-  auto part = [](int v) { return static_cast<std::uint64_t>(v + (1 << 20)) & 0x1FFFFF; };
-  return (part(c.x()) << 42) | (part(c.y()) << 21) | part(c.z());
-}
-
-Coord cell_of_key(std::uint64_t key) {
-  auto part = [](std::uint64_t v) { return static_cast<int>(v & 0x1FFFFF) - (1 << 20); };
-  return Coord(part(key >> 42), part(key >> 21), part(key));
-}
-
-struct CellCollector {
-  std::vector<std::uint64_t> keys;
-  std::uint64_t recent[4] = {~0ull, ~0ull, ~0ull, ~0ull};
-  int next = 0;
-  void add(const Coord& c) {
-    const std::uint64_t key = cell_key(c);
-    for (const auto r : recent)
-      if (r == key) return;
-    recent[next] = key;
-    next = (next + 1) & 3;
-    keys.push_back(key);
-  }
-  void sort_unique() {
-    std::sort(keys.begin(), keys.end());
-    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
-  }
 };
 
 }  // namespace
@@ -198,27 +131,6 @@ std::vector<Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& gr
   return origins;
 }
 
-namespace {
-
-struct PairKey {
-  static std::uint64_t make(int detection, std::int32_t instance) {
-    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(detection)) << 32) |
-           static_cast<std::uint32_t>(instance);
-  }
-};
-
-struct Tally {
-  std::unordered_map<std::uint64_t, std::int64_t> joint;  // (detection, instance) -> voxels
-  std::unordered_map<std::int32_t, std::int64_t> target;  // thing instance -> visible voxels
-  std::unordered_map<std::int32_t, std::int64_t> target_labelled;  // ... seen at a labelled pixel
-  std::vector<std::int64_t> detection_size;
-  std::vector<std::int64_t> detection_mapped;  // detection voxels already carrying an instance
-  std::vector<association::Moments> detection_moments;
-  std::unordered_map<std::int32_t, association::Moments> target_moments;
-};
-
-}  // namespace
-
 IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& leaves,
                                   const DepthFrame& frame, const IntegrationOptions& options,
                                   const LabelPass* labels) {
@@ -236,17 +148,10 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
 
   IntegrationResult result;
   if (labels) result.voxel_segment.assign(leaves.size() * kLeafVoxels, -1);
-  const int num_det = labels ? labels->num_detections : 0;
-  tbb::enumerable_thread_specific<Tally> tallies([&] {
-    Tally t;
-    t.detection_size.assign(num_det, 0);
-    t.detection_mapped.assign(num_det, 0);
-    if (labels && labels->moments) t.detection_moments.assign(num_det, {});
-    return t;
-  });
-
+  std::optional<LabelTallies> tallies;
+  if (labels) tallies.emplace(*labels);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
-    Tally* tally = labels ? &tallies.local() : nullptr;
+    LabelTallies::Tally* tally = labels ? &tallies->local() : nullptr;
     for (std::size_t li = range.begin(); li != range.end(); ++li) {
       const LeafSet& leaf = leaves[li];
       const Coord o = leaf.tsdf->origin();
@@ -284,75 +189,15 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
             if (!labels || std::abs(sdf) >= band) continue;
             const int segment = labels->segment_index->at<int>(v, u);
             result.voxel_segment[li * kLeafVoxels + n] = segment;
-            const std::int32_t current = leaf.instance->buffer().data()[n];
-            const bool current_is_thing =
-                current > 0 && current < static_cast<std::int32_t>(labels->is_thing_instance->size()) &&
-                (*labels->is_thing_instance)[current];
-            const Coord ijk = o + Coord(x, y, z);
-            if (current_is_thing) {
-              ++tally->target[current];
-              if (segment >= 0) ++tally->target_labelled[current];
-              if (labels->moments) tally->target_moments[current].add(ijk.x(), ijk.y(), ijk.z());
-            }
-            const int det = segment >= 0 ? labels->detection_of_segment[segment] : -1;
-            if (det < 0) continue;
-            ++tally->detection_size[det];
-            if (current != 0) ++tally->detection_mapped[det];
-            if (labels->moments) tally->detection_moments[det].add(ijk.x(), ijk.y(), ijk.z());
-            if (current_is_thing) ++tally->joint[PairKey::make(det, current)];
+            tallies->record(*tally, o.x() + x, o.y() + y, o.z() + z,
+                            leaf.instance->buffer().data()[n], segment);
           }
         }
       }
     }
   });
 
-  if (!labels) return result;
-  // Merge the per-thread tallies; integer sums (moments hold integer voxel coordinates, exact in
-  // double) make the merged table independent of how the work was split.
-  association::Contingency& c = result.contingency;
-  c.num_detections = num_det;
-  c.detection_size.assign(num_det, 0);
-  c.detection_mapped.assign(num_det, 0);
-  if (labels->moments) c.detection_moments.assign(num_det, {});
-  std::unordered_map<std::uint64_t, std::int64_t> joint;
-  std::unordered_map<std::int32_t, std::int64_t> target, target_labelled;
-  std::unordered_map<std::int32_t, association::Moments> target_moments;
-  for (auto& t : tallies) {
-    for (int d = 0; d < num_det; ++d) {
-      c.detection_size[d] += t.detection_size[d];
-      c.detection_mapped[d] += t.detection_mapped[d];
-    }
-    if (labels->moments)
-      for (int d = 0; d < num_det; ++d) c.detection_moments[d].merge(t.detection_moments[d]);
-    for (auto& [key, count] : t.joint) joint[key] += count;
-    for (auto& [id, count] : t.target) target[id] += count;
-    for (auto& [id, count] : t.target_labelled) target_labelled[id] += count;
-    for (auto& [id, m] : t.target_moments) target_moments[id].merge(m);
-  }
-  for (auto& [key, count] : joint) c.targets.push_back(static_cast<std::int32_t>(key & 0xFFFFFFFFu));
-  std::sort(c.targets.begin(), c.targets.end());
-  c.targets.erase(std::unique(c.targets.begin(), c.targets.end()), c.targets.end());
-  c.joint.assign(static_cast<std::size_t>(num_det) * c.targets.size(), 0);
-  for (auto& [key, count] : joint) {
-    const int d = static_cast<int>(key >> 32);
-    const auto id = static_cast<std::int32_t>(key & 0xFFFFFFFFu);
-    const auto t = std::lower_bound(c.targets.begin(), c.targets.end(), id) - c.targets.begin();
-    c.joint[static_cast<std::size_t>(d) * c.targets.size() + t] = count;
-  }
-  for (auto id : c.targets) {
-    c.target_size.push_back(target[id]);
-    c.target_labelled.push_back(target_labelled[id]);
-    if (labels->moments) c.target_moments.push_back(target_moments[id]);
-  }
-  if (labels->moments) {
-    // Voxel index -> metres.
-    auto to_metres = [vs](association::Moments& m) {
-      for (auto& s : m.sum) s *= vs;
-      for (auto& s : m.sum_outer) s *= vs * vs;
-    };
-    for (auto& m : c.detection_moments) to_metres(m);
-    for (auto& m : c.target_moments) to_metres(m);
-  }
+  if (labels) result.contingency = tallies->merge(vs);
   return result;
 }
 

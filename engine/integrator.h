@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "association/contingency.h"
+#include "engine/label_tally.h"
 #include "grids/map_grids.h"
 #include "io/camera.h"
 
@@ -34,12 +35,8 @@ std::vector<openvdb::Coord> band_leaf_origins(const DepthFrame& frame, const Map
                                               const IntegrationOptions& options);
 
 // Labels of the frame for the association pass: which detection row (or none) each pixel shows.
-struct LabelPass {
+struct LabelPass : SegmentLabels {
   const cv::Mat* segment_index = nullptr;  // CV_32S on the depth grid, -1 = void
-  std::vector<int> detection_of_segment;   // segment -> detection row, -1 for stuff/void/ignored
-  int num_detections = 0;
-  const std::vector<char>* is_thing_instance = nullptr;  // indexed by instance id
-  bool moments = false;                    // accumulate voxel-set moments (Bhattacharyya)
 };
 
 struct IntegrationResult {

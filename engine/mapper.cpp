@@ -8,6 +8,7 @@
 
 #include "engine/detection_filter.h"
 #include "engine/integrator.h"
+#include "engine/point_integrator.h"
 #include "engine/preprocess.h"
 #include "grids/map_file.h"
 #include "grids/mesh_extraction.h"
@@ -71,7 +72,9 @@ nlohmann::json MapperOptions::to_json() const {
           {"min_segment_pixels", min_segment_pixels},
           {"class_threshold", class_threshold},
           {"vote_rule", released_vote ? "released" : "paper"},
-          {"scores_as_votes", scores_as_votes}};
+          {"scores_as_votes", scores_as_votes},
+          {"point_weighting", to_string(point_weighting)},
+          {"min_segment_points", min_segment_points}};
 }
 
 struct Mapper::Impl {
@@ -124,6 +127,77 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
     }
   }
   return merges;
+}
+
+// What association needs of a labelled frame, from either front end.
+struct LabelledFrame {
+  const std::vector<Segment>* segments = nullptr;
+  const SegmentLabels* labels = nullptr;
+  const std::vector<int>* support = nullptr;  // pixels / points of each segment with valid depth
+  double min_support = 0;                     // stuff segments need this many
+  int frame_number = 0;
+};
+
+// Association, instance votes and merging after pass 1: one code path for both front ends.
+void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
+                        IntegrationResult& pass1, const LabelledFrame& f, FrameStats& stats) {
+  const MapperOptions& o = m.options;
+  // Associate thing detections; stuff segments take their class's persistent id.
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<Segment>& segments = *f.segments;
+  const SegmentLabels& labels = *f.labels;
+  stats.outlier_voxels =
+      filter_detection_outliers(leaves, pass1.voxel_segment, labels.detection_of_segment,
+                                pass1.contingency, o.outliers, o.voxel_size);
+  association::MapEvidence evidence;
+  for (std::size_t s = 0; s < segments.size(); ++s)
+    if (labels.detection_of_segment[s] >= 0)
+      evidence.detection_category.push_back(segments[s].category_id);
+  for (std::int32_t id : pass1.contingency.targets) {
+    const InstanceRecord* r = m.instances.find(id);
+    evidence.target_votes.push_back(r->class_votes);
+    evidence.target_whole_frames.push_back(r->whole_frames);
+    evidence.target_parted_frames.push_back(r->parted_frames);
+  }
+  const association::AssociationResult matched =
+      association::associate(pass1.contingency, o.association, &evidence);
+  for (std::int32_t id : matched.whole_targets) m.instances.count_seen(id, true);
+  for (std::int32_t id : matched.parted_targets) m.instances.count_seen(id, false);
+  std::vector<std::int32_t> instance_of_segment(segments.size(), 0);
+  for (std::size_t s = 0; s < segments.size(); ++s) {
+    const Segment& segment = segments[s];
+    if (segment.is_thing) {
+      const int d = labels.detection_of_segment[s];
+      // A detection no voxel centre projects into (tiny or distant) has nothing to label.
+      if (d < 0 || pass1.contingency.detection_size[d] == 0) continue;
+      std::int32_t id = matched.instance_for_detection[d];
+      if (id == 0) {
+        id = m.instances.create_thing(f.frame_number);
+        ++stats.new_instances;
+      }
+      instance_of_segment[s] = id;
+    } else if ((*f.support)[s] >= f.min_support) {
+      instance_of_segment[s] = m.instances.stuff_id(segment.category_id, f.frame_number);
+      ++stats.stuff_segments;
+    }
+    if (instance_of_segment[s] != 0) {
+      m.instances.vote(instance_of_segment[s], segment.category_id,
+                       o.scores_as_votes ? segment.score : 1.0, f.frame_number);
+    }
+  }
+  stats.detections = labels.num_detections;
+  stats.targets = static_cast<int>(pass1.contingency.targets.size());
+  stats.matches = matched.matches;
+  stats.associate_ms = ms_since(t0);
+
+  const auto t1 = std::chrono::steady_clock::now();
+  const auto changes = vote_instances(leaves, pass1.voxel_segment, instance_of_segment,
+                                      o.tsdf_vote_weight ? VoteWeight::kTsdf : VoteWeight::kOne,
+                                      o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
+  for (const auto& [id, delta] : changes) m.instances.add_voxels(id, delta);
+  if (o.merge_instances)
+    stats.merges = merge_covered_instances(m, pass1.contingency, matched.instance_for_detection);
+  stats.vote_ms = ms_since(t1);
 }
 
 }  // namespace
@@ -225,59 +299,75 @@ FrameStats Mapper::integrate(const FrameInput& in) {
     return stats;
   }
 
-  // Associate thing detections; stuff segments take their class's persistent id.
-  t0 = std::chrono::steady_clock::now();
-  stats.outlier_voxels = filter_detection_outliers(leaves, pass1.voxel_segment, labels.detection_of_segment,
-                                                   pass1.contingency, o.outliers, o.voxel_size);
-  association::MapEvidence evidence;
-  for (std::size_t s = 0; s < seg->segments.size(); ++s)
-    if (labels.detection_of_segment[s] >= 0)
-      evidence.detection_category.push_back(seg->segments[s].category_id);
-  for (std::int32_t id : pass1.contingency.targets) {
-    const InstanceRecord* r = m.instances.find(id);
-    evidence.target_votes.push_back(r->class_votes);
-    evidence.target_whole_frames.push_back(r->whole_frames);
-    evidence.target_parted_frames.push_back(r->parted_frames);
+  associate_and_vote(m, leaves, pass1,
+                     {&seg->segments, &labels, &pixels, min_pixels, in.frame_number}, stats);
+  stats.band_leaves -= m.grids.prune_unobserved(created);
+  return stats;
+}
+
+FrameStats Mapper::integrate(const PointFrameInput& in) {
+  Impl& m = *impl_;
+  const MapperOptions& o = m.options;
+  FrameStats stats;
+  if (!in.sensor_to_world.allFinite()) throw std::invalid_argument("pose is not finite");
+  const PointSegmentation* seg = in.segmentation;
+  if (seg && seg->segment_of_point.size() != in.points.size())
+    throw std::invalid_argument("segmentation has " + std::to_string(seg->segment_of_point.size()) +
+                                " entries for " + std::to_string(in.points.size()) + " points");
+
+  // Preprocess: points to world, their segments alongside.
+  auto t0 = std::chrono::steady_clock::now();
+  PointFrame frame;
+  const Eigen::Matrix3d R = in.sensor_to_world.topLeftCorner<3, 3>();
+  frame.origin = in.sensor_to_world.topRightCorner<3, 1>();
+  frame.points.reserve(in.points.size());
+  std::vector<std::int32_t> segment_of_point;
+  const int num_segments = seg ? static_cast<int>(seg->segments.size()) : 0;
+  std::vector<int> points_of_segment(num_segments, 0);
+  for (std::size_t i = 0; i < in.points.size(); ++i) {
+    const Eigen::Vector3f& p = in.points[i];
+    if (!p.allFinite() || !(p.squaredNorm() > 1e-12f)) continue;
+    frame.points.push_back(R * p.cast<double>() + frame.origin);
+    if (!seg) continue;
+    std::int32_t s = seg->segment_of_point[i];
+    if (s >= num_segments || s < -1) s = -1;  // out-of-range ids are void
+    segment_of_point.push_back(s);
+    if (s >= 0) ++points_of_segment[s];
   }
-  const association::AssociationResult matched =
-      association::associate(pass1.contingency, o.association, &evidence);
-  for (std::int32_t id : matched.whole_targets) m.instances.count_seen(id, true);
-  for (std::int32_t id : matched.parted_targets) m.instances.count_seen(id, false);
-  std::vector<std::int32_t> instance_of_segment(seg->segments.size(), 0);
-  for (std::size_t s = 0; s < seg->segments.size(); ++s) {
-    const Segment& segment = seg->segments[s];
-    if (segment.is_thing) {
-      const int d = labels.detection_of_segment[s];
-      // A detection no voxel centre projects into (tiny or distant) has nothing to label.
-      if (d < 0 || pass1.contingency.detection_size[d] == 0) continue;
-      std::int32_t id = matched.instance_for_detection[d];
-      if (id == 0) {
-        id = m.instances.create_thing(in.frame_number);
-        ++stats.new_instances;
-      }
-      instance_of_segment[s] = id;
-    } else if (pixels[s] >= min_pixels) {
-      instance_of_segment[s] = m.instances.stuff_id(segment.category_id, in.frame_number);
-      ++stats.stuff_segments;
-    }
-    if (instance_of_segment[s] != 0) {
-      m.instances.vote(instance_of_segment[s], segment.category_id,
-                       o.scores_as_votes ? segment.score : 1.0, in.frame_number);
-    }
+  stats.valid_pixels = frame.points.size();
+  PointLabelPass labels;
+  if (seg) {
+    labels.segment_of_point = &segment_of_point;
+    labels.detection_of_segment.assign(num_segments, -1);
+    for (int s = 0; s < num_segments; ++s)
+      if (seg->segments[s].is_thing && points_of_segment[s] >= o.min_segment_points)
+        labels.detection_of_segment[s] = labels.num_detections++;
+    labels.is_thing_instance = &m.instances.thing_flags();
+    labels.moments = o.association.likelihood == association::Likelihood::kBhattacharyya;
   }
-  stats.detections = labels.num_detections;
-  stats.targets = static_cast<int>(pass1.contingency.targets.size());
-  stats.matches = matched.matches;
-  stats.associate_ms = ms_since(t0);
+  stats.preprocess_ms = ms_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  const auto changes = vote_instances(leaves, pass1.voxel_segment, instance_of_segment,
-                                      o.tsdf_vote_weight ? VoteWeight::kTsdf : VoteWeight::kOne,
-                                      o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
-  for (const auto& [id, delta] : changes) m.instances.add_voxels(id, delta);
-  if (o.merge_instances)
-    stats.merges = merge_covered_instances(m, pass1.contingency, matched.instance_for_detection);
-  stats.vote_ms = ms_since(t0);
+  PointIntegrationOptions po;
+  po.max_weight = o.max_weight;
+  po.carve = o.carve;
+  po.label_band = static_cast<float>(o.label_band);
+  po.weighting = o.point_weighting;
+  const PointBand band = point_band(frame, m.grids, po);
+  std::vector<openvdb::Coord> created;
+  const std::vector<LeafSet> leaves = m.grids.touch_leaves(band.origins, &created);
+  stats.band_leaves = leaves.size();
+  stats.band_ms = ms_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  IntegrationResult pass1 =
+      integrate_points(m.grids, leaves, band, frame, po, seg ? &labels : nullptr);
+  stats.integrate_ms = ms_since(t0);
+  if (seg)
+    associate_and_vote(m, leaves, pass1,
+                       {&seg->segments, &labels, &points_of_segment,
+                        static_cast<double>(o.min_segment_points), in.frame_number},
+                       stats);
   stats.band_leaves -= m.grids.prune_unobserved(created);
   return stats;
 }
@@ -363,6 +453,16 @@ Mapper::VoxelSample Mapper::sample(const Eigen::Vector3d& world) const {
   s.instance = g.instance->tree().getValue(ijk);
   s.instance_weight = g.instance_weight->tree().getValue(ijk);
   return s;
+}
+
+PointWeighting parse_point_weighting(const std::string& text) {
+  if (text == "constant") return PointWeighting::kConstant;
+  if (text == "linear") return PointWeighting::kLinear;
+  throw std::invalid_argument("--weighting must be constant or linear, not '" + text + "'");
+}
+
+const char* to_string(PointWeighting weighting) {
+  return weighting == PointWeighting::kLinear ? "linear" : "constant";
 }
 
 MeshColor parse_mesh_color(const std::string& text) {

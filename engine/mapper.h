@@ -1,13 +1,17 @@
 #pragma once
-// The Mapper runs one posed RGB-D frame (with an optional 2D panoptic segmentation) end to end:
+// The Mapper runs one posed frame (with an optional panoptic segmentation) end to end:
 // preprocess -> band leaves -> pass 1 (TSDF + contingency) -> association -> pass 2 (votes) ->
-// class votes. It owns the map. OpenVDB stays behind the pimpl, so this header is cheap.
+// class votes. It owns the map. A frame is either a pinhole depth image (RGB-D, FrameInput) or a
+// set of points with a sensor origin (LiDAR, PointFrameInput): the two sensor front ends differ
+// only in how they find the band voxels and each voxel's label; association, votes, merging and
+// everything after are one code path. OpenVDB stays behind the pimpl, so this header is cheap.
 #include <Eigen/Core>
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json_fwd.hpp>
 #include <opencv2/core.hpp>
 #include <string>
+#include <vector>
 
 #include "association/merge_evidence.h"
 #include "association/outliers.h"
@@ -20,6 +24,10 @@
 namespace pvdb {
 
 enum class MeshColor { kRgb, kSemantic, kInstance };
+
+// Weight of one point's observation along its ray: 1 everywhere (vdbfusion's constant), or 1 down
+// to one voxel behind the surface, then falling linearly to 0 at -truncation (voxblox's drop-off).
+enum class PointWeighting { kConstant, kLinear };
 
 struct MapperOptions {
   double voxel_size = 0.05;
@@ -41,6 +49,9 @@ struct MapperOptions {
   bool released_vote = false;    // eq. 1 flip sets W := w - W (released code) instead of w
   bool tsdf_vote_weight = false;  // eq. 1's w is the voxel's TSDF weight (else 1, as released)
   bool scores_as_votes = true;   // class votes add the segment score (1 when absent)
+  // Point frames: observation weighting, and the fewest points a segment needs to count.
+  PointWeighting point_weighting = PointWeighting::kConstant;
+  int min_segment_points = 10;
 
   double effective_truncation() const { return truncation > 0 ? truncation : 3 * voxel_size; }
   nlohmann::json to_json() const;
@@ -55,9 +66,18 @@ struct FrameInput {
   const SegmentationFrame* segmentation = nullptr;  // on the depth grid, or null
 };
 
+// One scan of a range sensor: points in the sensor frame, the sensor-to-world pose (its translation
+// is the ray origin) and optionally one segment per point.
+struct PointFrameInput {
+  int frame_number = 0;
+  std::vector<Eigen::Vector3f> points;  // sensor frame, metres
+  Eigen::Matrix4d sensor_to_world = Eigen::Matrix4d::Identity();
+  const PointSegmentation* segmentation = nullptr;  // segment_of_point per point, or null
+};
+
 struct FrameStats {
   double preprocess_ms = 0, band_ms = 0, integrate_ms = 0, associate_ms = 0, vote_ms = 0;
-  std::size_t band_leaves = 0, valid_pixels = 0;
+  std::size_t band_leaves = 0, valid_pixels = 0;  // point frames: valid points
   int detections = 0, targets = 0, matches = 0, new_instances = 0, stuff_segments = 0, merges = 0;
   std::size_t outlier_voxels = 0;
 };
@@ -72,6 +92,9 @@ class Mapper {
   // Integrates one frame. Throws std::invalid_argument for a non-finite pose or images whose
   // sizes disagree with the intrinsics.
   FrameStats integrate(const FrameInput& frame);
+  // Integrates one scan. Throws std::invalid_argument for a non-finite pose or a segmentation
+  // whose length differs from the points'. Non-finite points and points at the origin are skipped.
+  FrameStats integrate(const PointFrameInput& frame);
 
   // Mesh of the observed surface: vertex colour by `color`, instance ids, labels (instance class).
   Mesh mesh(MeshColor color = MeshColor::kRgb) const;
@@ -112,5 +135,7 @@ class Mapper {
 };
 
 MeshColor parse_mesh_color(const std::string& text);  // rgb | semantic | instance
+PointWeighting parse_point_weighting(const std::string& text);  // constant | linear
+const char* to_string(PointWeighting weighting);
 
 }  // namespace pvdb
