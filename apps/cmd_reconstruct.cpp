@@ -1,5 +1,7 @@
 // panopticvdb reconstruct: integrate a posed RGB-D sequence (optionally with 2D panoptic
-// segmentations) into a map; write map.vdb, mesh.ply, report.json (+ instances.json).
+// segmentations) or a posed point-cloud sequence (KITTI / SemanticKITTI, points/*.ply; optionally
+// with per-point labels) into a map; write map.vdb, mesh.ply, report.json (+ instances.json).
+// One frame loop serves both: only reading a frame and handing it to the Mapper differ.
 // With --checkpoint-every N it keeps OUT/checkpoint/ (map.vdb + checkpoint.json) from which
 // --resume continues a killed run to the same outputs; --max-voxels stops a runaway map.
 #include <tbb/global_control.h>
@@ -22,6 +24,7 @@
 #include "io/atomic_file.h"
 #include "io/error.h"
 #include "io/ply.h"
+#include "io/point_sequence.h"
 #include "io/segmentation_reader.h"
 #include "io/sequence.h"
 
@@ -34,6 +37,7 @@ struct ReconstructArgs {
   std::string sequence, out;
   MapperCliOptions mapper;
   SequenceOptions layout;
+  PointSequenceOptions points;  // --poses, --min-range, --max-range (and --categories)
   int frame_step = 1, max_frames = 0, threads = 0;
   bool skip_bad_frames = false;
   std::string segmentation = "none", segmentation_dir, categories, label_map;
@@ -57,8 +61,42 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// The sequence being reconstructed: RGB-D images or range scans, with what the frame loop asks
+// of either.
+struct Input {
+  std::optional<Sequence> images;
+  std::optional<PointSequence> scans;
+
+  static Input open(const ReconstructArgs& a) {
+    Input in;
+    if (PointSequence::detect(a.sequence)) {
+      PointSequenceOptions o = a.points;
+      o.categories = a.categories;
+      in.scans = PointSequence::open(a.sequence, o);
+    } else {
+      in.images = Sequence::open(a.sequence, a.layout);
+    }
+    return in;
+  }
+  std::size_t size() const { return scans ? scans->size() : images->size(); }
+  int frame_number(std::size_t i) const {
+    return scans ? scans->frame_number(i) : images->frame_number(i);
+  }
+  std::string pose_source(int number) const {
+    return scans ? scans->pose_source(number) : images->pose_source(number);
+  }
+  const char* layout() const {
+    return scans ? to_string(scans->layout()) : to_string(images->layout());
+  }
+};
+
 std::unique_ptr<SegmentationReader> open_segmentation(const ReconstructArgs& a, const Sequence& seq) {
   if (a.segmentation == "none") return nullptr;
+  if (a.segmentation == "points")
+    throw InputError(
+        "--segmentation",
+        "points needs a point-cloud sequence (KITTI velodyne/ or points/ + pose/), not " +
+            std::string(to_string(seq.layout())) + " images");
   const fs::path root = seq.root();
   if (a.segmentation == "panoptic") {
     const fs::path dir = a.segmentation_dir.empty() ? root / "panoptic" : fs::path(a.segmentation_dir);
@@ -83,6 +121,9 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--frame-step", a.frame_step},
           {"--tum-camera", a.layout.tum_camera},
           {"--max-time-diff", a.layout.max_time_diff},
+          {"--poses", a.points.poses_file},
+          {"--min-range", a.points.min_range},
+          {"--max-range", a.points.max_range},
           {"--max-frames", a.max_frames},
           {"--skip-bad-frames", a.skip_bad_frames},
           {"--segmentation", a.segmentation},
@@ -108,6 +149,8 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--dbscan-min-cluster", o.outliers.dbscan_min_cluster},
           {"--gaussian-confidence", o.outliers.gaussian_confidence},
           {"--min-segment-pixels", o.min_segment_pixels},
+          {"--min-segment-points", o.min_segment_points},
+          {"--weighting", to_string(o.point_weighting)},
           {"--class-threshold", o.class_threshold},
           {"--released-vote", o.released_vote},
           {"--birth-iou", as.lap.birth_iou},
@@ -234,12 +277,17 @@ void run(const ReconstructArgs& a) {
   MapperOptions options = a.mapper.resolve();
   const MeshColor mesh_color = parse_mesh_color(a.mesh_color);
 
-  Sequence seq = Sequence::open(a.sequence, a.layout);
-  if (seq.unmatched_frames() > 0)
+  const Input input = Input::open(a);
+  if (input.images && input.images->unmatched_frames() > 0) {
+    const Sequence& seq = *input.images;
     std::cerr << "note: " << a.sequence << ": " << seq.unmatched_frames()
               << " depth frames have no colour image or pose within " << a.layout.max_time_diff
               << " s and are left out\n";
-  if (options.with_color && !seq.has_color()) {
+  }
+  if (input.scans) {
+    options.with_color = false;  // scans carry no colour
+  } else if (options.with_color && !input.images->has_color()) {
+    const Sequence& seq = *input.images;
     const char* missing = seq.layout() == SequenceLayout::kScanNet ? "no color/ folder"
                           : seq.layout() == SequenceLayout::kSevenScenes
                               ? "no frame-*.color.* files"
@@ -249,7 +297,21 @@ void run(const ReconstructArgs& a) {
               << "), integrating depth only\n";
     options.with_color = false;
   }
-  auto segmentation = open_segmentation(a, seq);
+  std::unique_ptr<SegmentationReader> segmentation;
+  bool point_labels = false;  // --segmentation points
+  if (input.images) {
+    segmentation = open_segmentation(a, *input.images);
+  } else if (a.segmentation == "points") {
+    if (!input.scans->has_labels())
+      throw InputError(a.sequence,
+                       "--segmentation points needs per-point labels (a labels/ folder, or a "
+                       "'label' property in the PLY scans)");
+    point_labels = true;
+  } else if (a.segmentation != "none") {
+    throw InputError("--segmentation",
+                     "a point-cloud sequence takes none or points, not '" + a.segmentation + "'");
+  }
+  const bool labelled = segmentation || point_labels;
   const fs::path out(a.out);
   std::error_code ec;
   fs::create_directories(out, ec);
@@ -258,13 +320,14 @@ void run(const ReconstructArgs& a) {
 
   Mapper mapper(options);
   std::vector<std::size_t> indices;
-  for (std::size_t i = 0; i < seq.size(); i += a.frame_step) indices.push_back(i);
+  for (std::size_t i = 0; i < input.size(); i += a.frame_step) indices.push_back(i);
   if (a.max_frames > 0 && indices.size() > static_cast<std::size_t>(a.max_frames)) indices.resize(a.max_frames);
 
   const bool progress = ::isatty(STDERR_FILENO);
   FrameStats sum;
   double read_ms = 0;
   int integrated = 0, skipped_pose = 0, skipped_bad = 0, warnings = 0, printed_warnings = 0;
+  std::size_t non_finite_points = 0, out_of_range_points = 0;  // scans: points left out
   nlohmann::json per_frame = nlohmann::json::array();
   std::string frame_log =
       "frame,read_ms,preprocess_ms,band_ms,integrate_ms,associate_ms,vote_ms,band_leaves,valid_"
@@ -281,8 +344,8 @@ void run(const ReconstructArgs& a) {
   const fs::path from = a.resume.empty() ? out : fs::path(a.resume);
   std::optional<nlohmann::json> checkpoint;
   if (a.resuming) {
-    checkpoint = read_checkpoint(from, run_opts, seq.size(), indices.size());
-    if (!checkpoint && finished_before(out, run_opts, seq.size(), indices.size())) {
+    checkpoint = read_checkpoint(from, run_opts, input.size(), indices.size());
+    if (!checkpoint && finished_before(out, run_opts, input.size(), indices.size())) {
       std::printf("already complete: %s holds this run's finished outputs; nothing rewritten\n",
                   out.string().c_str());
       return;
@@ -302,6 +365,8 @@ void run(const ReconstructArgs& a) {
       skipped_bad = n.at("skipped_bad_input").get<int>();
       warnings = n.at("segmentation_warnings").get<int>();
       printed_warnings = n.at("printed_warnings").get<int>();
+      non_finite_points = n.value("non_finite_points", std::size_t{0});
+      out_of_range_points = n.value("out_of_range_points", std::size_t{0});
       const nlohmann::json& t = c.at("timings_ms");
       read_ms = t.at("read").get<double>();
       sum.preprocess_ms = t.at("preprocess").get<double>();
@@ -323,15 +388,17 @@ void run(const ReconstructArgs& a) {
     return nlohmann::ordered_json{
         {"format", 1},
         {"next_position", next},
-        {"next_frame", next < indices.size() ? seq.frame_number(indices[next]) : -1},
-        {"frames_in_sequence", seq.size()},
+        {"next_frame", next < indices.size() ? input.frame_number(indices[next]) : -1},
+        {"frames_in_sequence", input.size()},
         {"frames_selected", indices.size()},
         {"counters",
          {{"integrated", integrated},
           {"skipped_pose", skipped_pose},
           {"skipped_bad_input", skipped_bad},
           {"segmentation_warnings", warnings},
-          {"printed_warnings", printed_warnings}}},
+          {"printed_warnings", printed_warnings},
+          {"non_finite_points", non_finite_points},
+          {"out_of_range_points", out_of_range_points}}},
         {"timings_ms",
          {{"read", read_ms},
           {"preprocess", sum.preprocess_ms},
@@ -349,8 +416,9 @@ void run(const ReconstructArgs& a) {
   // so outputs and messages are those of a plain loop, whatever the thread count.
   struct ReadFrame {
     std::size_t position = 0;
-    FrameData data;
+    FrameData data;  // images
     SegmentationFrame seg;
+    PointFrameData scan;       // scans, with their segmentation
     std::exception_ptr error;  // what reading the frame threw, raised in order
     double read_ms = 0;
   };
@@ -360,9 +428,14 @@ void run(const ReconstructArgs& a) {
     f->position = n;
     const auto t0 = std::chrono::steady_clock::now();
     try {
-      f->data = seq.load(indices[n], options.with_color);
-      if (seg_reader && f->data.pose.status == PoseStatus::kValid)
-        f->seg = seg_reader->read(f->data.number, seq.depth_intrinsics(), seq.color_intrinsics());
+      if (input.scans) {
+        f->scan = input.scans->load(indices[n], point_labels);
+      } else {
+        const Sequence& seq = *input.images;
+        f->data = seq.load(indices[n], options.with_color);
+        if (seg_reader && f->data.pose.status == PoseStatus::kValid)
+          f->seg = seg_reader->read(f->data.number, seq.depth_intrinsics(), seq.color_intrinsics());
+      }
     } catch (...) {  // raised in order by the last stage
       f->error = std::current_exception();
     }
@@ -370,9 +443,9 @@ void run(const ReconstructArgs& a) {
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return f;
   };
-  auto integrate_frame = [&](const ReadFrame& f) {
+  auto integrate_frame = [&](ReadFrame& f) {
     const std::size_t n = f.position;
-    const int number = seq.frame_number(indices[n]);
+    const int number = input.frame_number(indices[n]);
     if (f.error) {
       try {
         std::rethrow_exception(f.error);
@@ -383,29 +456,43 @@ void run(const ReconstructArgs& a) {
         return;
       }
     }
-    const FrameData& data = f.data;
-    const SegmentationFrame& seg = f.seg;
-    if (data.pose.status != PoseStatus::kValid) {
-      std::cerr << "warning: " << seq.pose_source(number) << ": " << to_string(data.pose.status)
+    const Pose& pose = input.scans ? f.scan.pose : f.data.pose;
+    const std::vector<std::string>& frame_warnings =
+        input.scans ? f.scan.segmentation.warnings : f.seg.warnings;
+    if (pose.status != PoseStatus::kValid) {
+      std::cerr << "warning: " << input.pose_source(number) << ": " << to_string(pose.status)
                 << ", frame skipped\n";
       ++skipped_pose;
       return;
     }
-    for (const auto& w : seg.warnings) {
+    for (const auto& w : frame_warnings) {
       ++warnings;
       if (printed_warnings++ < 20) std::cerr << "warning: " << w << "\n";
     }
     const double frame_read_ms = f.read_ms;
     read_ms += frame_read_ms;
-    FrameInput in;
-    in.frame_number = number;
-    in.depth = data.depth;
-    in.color = data.color;
-    in.intrinsics = seq.depth_intrinsics();
-    in.camera_to_world = data.pose.camera_to_world;
-    in.segmentation = segmentation ? &seg : nullptr;
-    // Isolated: while it waits for its own parallel work this thread takes no read task.
-    const FrameStats s = tbb::this_task_arena::isolate([&] { return mapper.integrate(in); });
+    // The two sensor front ends: images or scans into the one Mapper.
+    FrameStats s;
+    if (input.scans) {
+      non_finite_points += f.scan.non_finite;
+      out_of_range_points += f.scan.out_of_range;
+      PointFrameInput in;
+      in.frame_number = number;
+      in.points = std::move(f.scan.points);
+      in.sensor_to_world = pose.camera_to_world;
+      in.segmentation = point_labels ? &f.scan.segmentation : nullptr;
+      // Isolated: while it waits for its own parallel work this thread takes no read task.
+      s = tbb::this_task_arena::isolate([&] { return mapper.integrate(in); });
+    } else {
+      FrameInput in;
+      in.frame_number = number;
+      in.depth = f.data.depth;
+      in.color = f.data.color;
+      in.intrinsics = input.images->depth_intrinsics();
+      in.camera_to_world = pose.camera_to_world;
+      in.segmentation = segmentation ? &f.seg : nullptr;
+      s = tbb::this_task_arena::isolate([&] { return mapper.integrate(in); });
+    }
     ++integrated;
     sum.preprocess_ms += s.preprocess_ms;
     sum.band_ms += s.band_ms;
@@ -420,7 +507,7 @@ void run(const ReconstructArgs& a) {
                     resident_bytes());
       frame_log += line;
     }
-    if (segmentation) {
+    if (labelled) {
       per_frame.push_back({{"frame", number},
                            {"detections", s.detections},
                            {"targets", s.targets},
@@ -429,11 +516,11 @@ void run(const ReconstructArgs& a) {
                            {"merges", s.merges},
                            {"stuff_segments", s.stuff_segments},
                            {"outlier_voxels", s.outlier_voxels},
-                           {"warnings", seg.warnings.size()}});
+                           {"warnings", frame_warnings.size()}});
     }
     const std::size_t allocated = mapper.leaf_count() * 512;
     if (a.max_voxels > 0 && allocated > a.max_voxels) {
-      throw InputError(seq.pose_source(number),
+      throw InputError(input.pose_source(number),
                        "the map grew to " + std::to_string(allocated) +
                            " allocated voxels, over --max-voxels " + std::to_string(a.max_voxels) +
                            " (runaway pose?); run stopped, no map written");
@@ -499,23 +586,23 @@ void run(const ReconstructArgs& a) {
     throw InputError(staging.string(), "cannot create the staging directory: " + ec.message());
   // report.json last: present with this run's options, it says every other output is in place.
   std::vector<std::string> outputs{"mesh.ply", "map.vdb"};
-  if (segmentation) outputs.push_back("instances.json");
+  if (labelled) outputs.push_back("instances.json");
   outputs.push_back("report.json");
   try {
     write_ply(staging / "mesh.ply", mesh);
     mapper.save(staging / "map.vdb");
-    if (segmentation) write_text_atomically(staging / "instances.json", instances.dump(1) + "\n");
+    if (labelled) write_text_atomically(staging / "instances.json", instances.dump(1) + "\n");
 
     const double k = 1.0 / integrated;
     nlohmann::json report = {
         {"sequence", a.sequence},
-        {"layout", to_string(seq.layout())},
+        {"layout", input.layout()},
         {"options", options.to_json()},
         {"segmentation", a.segmentation},
         {"frame_step", a.frame_step},
         {"threads", a.threads},
         {"frames",
-         {{"in_sequence", seq.size()},
+         {{"in_sequence", input.size()},
           {"selected", indices.size()},
           {"integrated", integrated},
           {"skipped_pose", skipped_pose},
@@ -545,6 +632,11 @@ void run(const ReconstructArgs& a) {
         {"total_seconds", seconds_since(t_start)},
         {"per_frame", per_frame},
         {"run_options", run_opts}};
+    if (input.scans)
+      report["points"] = {{"min_range", input.scans->min_range()},
+                          {"max_range", input.scans->max_range()},
+                          {"non_finite_dropped", non_finite_points},
+                          {"out_of_range_dropped", out_of_range_points}};
     if (checkpoint) report["resumed_at_position"] = first;
     if (checkpoints > 0)
       report["checkpoints"] = {
@@ -577,11 +669,19 @@ void run(const ReconstructArgs& a) {
 
 void add_reconstruct_command(CLI::App& app) {
   auto args = std::make_shared<ReconstructArgs>();
-  CLI::App* cmd = app.add_subcommand("reconstruct", "Integrate a posed RGB-D sequence into a panoptic map");
+  CLI::App* cmd = app.add_subcommand(
+      "reconstruct", "Integrate a posed RGB-D or point-cloud sequence into a panoptic map");
   cmd->add_option("--sequence", args->sequence,
-                  "Sequence directory: ScanNet export, 7-Scenes, TUM RGB-D, Replica (NICE-SLAM) or "
-                  "Redwood / Open3D layout, detected")
+                  "Sequence directory: ScanNet export, 7-Scenes, TUM RGB-D, Replica (NICE-SLAM), "
+                  "Redwood / Open3D, KITTI / SemanticKITTI (velodyne/) or point clouds (points/ + "
+                  "pose/) layout, detected")
       ->required();
+  cmd->add_option("--poses", args->points.poses_file,
+                  "KITTI: poses file (3x4 per line, camera 0) instead of SEQUENCE/poses.txt");
+  cmd->add_option("--min-range", args->points.min_range,
+                  "Scans: nearest kept point, metres from the sensor (default KITTI 2, else 0)");
+  cmd->add_option("--max-range", args->points.max_range,
+                  "Scans: farthest kept point, metres (default KITTI 70, else 0 = no limit)");
   cmd->add_option("--tum-camera", args->layout.tum_camera,
                   "TUM intrinsics: fr1 | fr2 | fr3 | a 3x3 file (default: from the folder name)");
   cmd->add_option("--max-time-diff", args->layout.max_time_diff,
@@ -592,9 +692,13 @@ void add_reconstruct_command(CLI::App& app) {
   cmd->add_option("--max-frames", args->max_frames, "Stop after this many frames (0 = all)");
   cmd->add_option("--threads", args->threads, "Worker threads (0 = all cores)");
   cmd->add_flag("--skip-bad-frames", args->skip_bad_frames, "Warn and skip unreadable frames instead of failing");
-  cmd->add_option("--segmentation", args->segmentation, "none | panoptic | scannet-gt");
+  cmd->add_option("--segmentation", args->segmentation,
+                  "none | panoptic | scannet-gt (images) | points (scans' per-point labels)");
   cmd->add_option("--segmentation-dir", args->segmentation_dir, "COCO panoptic directory (default SEQUENCE/panoptic)");
-  cmd->add_option("--categories", args->categories, "Categories JSON (default SEQUENCE/panoptic_categories.json; scannet-gt: the 20 ScanNet classes)");
+  cmd->add_option("--categories", args->categories,
+                  "Categories JSON (default SEQUENCE/panoptic_categories.json; scannet-gt: the 20 "
+                  "ScanNet classes; KITTI: SemanticKITTI's 19 train classes through its learning "
+                  "map, or with this file its raw semantic ids as the file's ids)");
   cmd->add_option("--label-map", args->label_map, "ScanNet label table TSV (v1 or v2) for scannet-gt");
   cmd->add_option("--color", args->mesh_color, "Mesh vertex colours: rgb | semantic | instance");
   cmd->add_option(

@@ -80,6 +80,13 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
       ->capture_default_str();
   cmd.add_option("--class-threshold", base.class_threshold, "Eq. 2 theta: winning class share, else void")
       ->capture_default_str();
+  cmd.add_option("--weighting", weighting,
+                 "Scans: weight of a point's observation: constant (vdbfusion) | linear (drop-off "
+                 "behind the surface, voxblox)")
+      ->capture_default_str();
+  cmd.add_option("--min-segment-points", base.min_segment_points,
+                 "Scans: segments with fewer points are ignored")
+      ->capture_default_str();
   cmd.add_flag("--released-vote", released_vote, "Eq. 1 flip sets W := w - W as in the released code");
 }
 
@@ -137,6 +144,9 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
   if (lap_union != "known" && lap_union != "all")
     throw std::invalid_argument("--lap-union must be known or all, not '" + lap_union + "'");
   o.association.lap.known_union = lap_union == "known";
+  o.point_weighting = parse_point_weighting(weighting);
+  if (o.min_segment_points < 0)
+    throw std::invalid_argument("--min-segment-points must be non-negative");
   return o;
 }
 
