@@ -18,6 +18,7 @@
 #include "io/label_table.h"
 #include "io/ply.h"
 #include "io/scannet_gt.h"
+#include "io/semantic_kitti.h"
 
 namespace pvdb::apps {
 
@@ -33,6 +34,8 @@ struct EvaluateOptions {
   std::string json;
   std::string colored_gt;
   std::string export_gt;
+  std::string gt_points;   // labelled point GT instead of a ScanNet scene
+  std::string categories;  // of --gt-points (default SemanticKITTI's 19 classes)
 };
 
 std::string trim(const std::string& s) {
@@ -80,7 +83,54 @@ std::filesystem::path per_scene(const std::string& option, const std::string& pa
   return path;
 }
 
+// "0.10 m" for two-decimal limits, every digit otherwise (0.005 must not read "0.00 m").
+std::string metres_text(double metres) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.2f m", metres);
+  if (std::stod(text) != metres) std::snprintf(text, sizeof text, "%g m", metres);
+  return text;
+}
+
+void write_report(const EvaluateOptions& o, const evaluation::PanopticSummary& summary,
+                  const std::vector<std::string>& scenes, double max_distance) {
+  if (o.json.empty()) return;
+  nlohmann::json report = evaluation::report_json(summary, scenes);
+  report["max_distance"] =
+      std::isfinite(max_distance) ? nlohmann::json(max_distance) : nlohmann::json(nullptr);
+  write_text_atomically(o.json, report.dump(2) + "\n");
+}
+
+// --gt-points: PQ on labelled GT points (x y z label instance), the map's surface labels moved
+// onto them; class 0 (and any id outside the category set) is void, things under 50 points and
+// stuff of any size count, as semantic-kitti-api scores panoptic LiDAR segmentation.
+void run_point_evaluate(const EvaluateOptions& o) {
+  if (o.prediction.empty())
+    throw InputError("evaluate", "--prediction is required with --gt-points");
+  const CategorySet categories =
+      o.categories.empty() ? semantic_kitti_categories() : CategorySet::read_json(o.categories);
+  const evaluation::LabelledPoints gt = evaluation::read_labelled_ply(o.gt_points);
+  const evaluation::LabelledPoints prediction = evaluation::read_prediction(o.prediction);
+  const double max_distance =
+      evaluation::transfer_limit(evaluation::Protocol::kDefault, o.max_distance);
+  const evaluation::Transfer transfer =
+      evaluation::transfer_labels(prediction, gt.positions, static_cast<float>(max_distance));
+  const evaluation::PanopticCounts counts =
+      evaluation::count_matches({gt.instances, gt.labels}, transfer.labels, categories,
+                                evaluation::Protocol::kDefault, evaluation::kPointSegmentMinimum);
+  const evaluation::PanopticSummary summary =
+      evaluation::summarize(counts, categories, evaluation::Protocol::kDefault);
+  const std::string limit_text = metres_text(max_distance);
+  std::cerr << o.gt_points << ": " << gt.positions.size() << " GT points, "
+            << prediction.positions.size() << " predicted points, " << transfer.beyond_max_distance
+            << " GT points beyond the distance limit (" << limit_text << ")\n";
+  std::cout << "Panoptic quality (points: things of 50+ points, distance limit " << limit_text
+            << ", percent)\n\n"
+            << evaluation::report_markdown(summary);
+  write_report(o, summary, {std::filesystem::path(o.gt_points).filename().string()}, max_distance);
+}
+
 void run_evaluate(const EvaluateOptions& o) {
+  if (!o.gt_points.empty()) return run_point_evaluate(o);
   if (!std::filesystem::is_directory(o.gt_dir)) {
     throw MissingInputError(o.gt_dir, "ground-truth directory not found");
   }
@@ -95,12 +145,8 @@ void run_evaluate(const EvaluateOptions& o) {
 
   // The paper's evaluator transfers labels with no distance limit; ours cuts at 0.10 m.
   const double max_distance = evaluation::transfer_limit(protocol, o.max_distance);
-  const bool limited = std::isfinite(max_distance);
-  // "0.10 m" for two-decimal limits, every digit otherwise (0.005 must not read "0.00 m").
-  char metres[32];
-  std::snprintf(metres, sizeof metres, "%.2f m", max_distance);
-  if (std::stod(metres) != max_distance) std::snprintf(metres, sizeof metres, "%g m", max_distance);
-  const std::string limit_text = limited ? metres : "none (tut protocol, as the paper)";
+  const std::string limit_text =
+      std::isfinite(max_distance) ? metres_text(max_distance) : "none (tut protocol, as the paper)";
 
   evaluation::PanopticCounts total;
   for (const std::string& scene : scenes) {
@@ -131,31 +177,36 @@ void run_evaluate(const EvaluateOptions& o) {
             << (scenes.size() == 1 ? " scene" : " scenes") << ", distance limit " << limit_text
             << ", percent)\n\n"
             << evaluation::report_markdown(summary);
-  if (!o.json.empty()) {
-    nlohmann::json report = evaluation::report_json(summary, scenes);
-    report["max_distance"] = limited ? nlohmann::json(max_distance) : nlohmann::json(nullptr);
-    write_text_atomically(o.json, report.dump(2) + "\n");
-  }
+  write_report(o, summary, scenes, max_distance);
 }
 }  // namespace
 
 void add_evaluate_command(CLI::App& app) {
   auto options = std::make_shared<EvaluateOptions>();
-  CLI::App* cmd = app.add_subcommand(
-      "evaluate", "3D panoptic quality of a reconstructed mesh on ScanNet ground-truth vertices");
-  cmd->add_option("--gt", options->gt_dir,
-                  "ScanNet scans folder (holding SCENE/ or the scene files directly)")
-      ->required();
+  CLI::App* cmd = app.add_subcommand("evaluate",
+                                     "3D panoptic quality of a reconstruction on ScanNet "
+                                     "ground-truth vertices or labelled GT points");
+  auto* gt = cmd->add_option("--gt", options->gt_dir,
+                             "ScanNet scans folder (holding SCENE/ or the scene files directly)");
+  auto* gt_points = cmd->add_option(
+      "--gt-points", options->gt_points,
+      "labelled GT points instead: a PLY with vertex x y z, label (category id, 0 = void) and "
+      "instance (e.g. the simulator's or a SemanticKITTI accumulation)");
+  cmd->add_option("--categories", options->categories,
+                  "with --gt-points: COCO-style categories JSON (default: SemanticKITTI's 19 train "
+                  "classes)")
+      ->needs(gt_points);
+  gt->excludes(gt_points);
   auto* scene = cmd->add_option("--scene", options->scene, "scene name, e.g. scene0000_00");
   auto* scenes = cmd->add_option("--scenes", options->scenes,
                                  "several scenes: a,b,c or a file with one name a line "
                                  "(counts pooled per class)");
   scene->excludes(scenes);
   scenes->excludes(scene);
-  cmd->add_option("--label-map", options->label_map,
-                  "ScanNet label table (scannetv2-labels.combined.tsv or v1 "
-                  "scannet-labels.combined.tsv)")
-      ->required();
+  auto* label_map = cmd->add_option("--label-map", options->label_map,
+                                    "ScanNet label table (scannetv2-labels.combined.tsv or v1 "
+                                    "scannet-labels.combined.tsv)");
+  for (auto* scannet_only : {scene, scenes, label_map}) scannet_only->excludes(gt_points);
   cmd->add_option("--prediction", options->prediction,
                   "reconstructed mesh PLY with vertex instance and label, or a map .vdb ({scene} is replaced "
                   "by the scene name)");
@@ -174,8 +225,12 @@ void add_evaluate_command(CLI::App& app) {
   cmd->add_option("--export-gt", options->export_gt,
                   "write the GT mesh with GT instance and label here (PLY, {scene})");
   cmd->callback([options]() {
-    if (options->scene.empty() && options->scenes.empty()) {
-      throw CLI::RequiredError("--scene or --scenes");
+    if (options->gt_points.empty()) {
+      if (options->gt_dir.empty()) throw CLI::RequiredError("--gt (or --gt-points)");
+      if (options->label_map.empty()) throw CLI::RequiredError("--label-map");
+      if (options->scene.empty() && options->scenes.empty()) {
+        throw CLI::RequiredError("--scene or --scenes");
+      }
     }
     run_evaluate(*options);
   });

@@ -17,7 +17,7 @@ struct Segments {
 };
 
 Segments find_segments(const PanopticLabels& labels, const CategorySet& categories,
-                       Protocol protocol) {
+                       Protocol protocol, SegmentMinimum minimum) {
   const std::size_t n = labels.labels.size();
   Segments s;
   s.of_vertex.assign(n, -1);
@@ -38,25 +38,31 @@ Segments find_segments(const PanopticLabels& labels, const CategorySet& categori
     s.of_vertex[v] = it->second;
     ++s.area[it->second];
   }
-  for (int& segment : s.of_vertex) {
-    if (segment >= 0 && s.area[segment] < kMinSegmentVertices) segment = -1;
+  std::vector<char> small(s.area.size());
+  for (std::size_t i = 0; i < s.area.size(); ++i) {
+    const Category* c = categories.find(s.label[i]);
+    small[i] = s.area[i] < (c && !c->is_thing ? minimum.stuff : minimum.things);
   }
-  for (std::size_t& area : s.area) {
-    if (area < kMinSegmentVertices) area = 0;  // ignored: no vertices left
+  for (int& segment : s.of_vertex) {
+    if (segment >= 0 && small[segment]) segment = -1;
+  }
+  for (std::size_t i = 0; i < s.area.size(); ++i) {
+    if (small[i]) s.area[i] = 0;  // ignored: no vertices left
   }
   return s;
 }
 }  // namespace
 
 PanopticCounts count_matches(const PanopticLabels& gt, const PanopticLabels& prediction,
-                             const CategorySet& categories, Protocol protocol) {
+                             const CategorySet& categories, Protocol protocol,
+                             SegmentMinimum minimum) {
   const std::size_t n = gt.labels.size();
   if (gt.instances.size() != n || prediction.labels.size() != n ||
       prediction.instances.size() != n) {
     throw std::invalid_argument("count_matches: label columns differ in length");
   }
-  const Segments g = find_segments(gt, categories, protocol);
-  const Segments p = find_segments(prediction, categories, protocol);
+  const Segments g = find_segments(gt, categories, protocol, minimum);
+  const Segments p = find_segments(prediction, categories, protocol, minimum);
 
   // Intersections, and each prediction's overlap with GT void.
   std::unordered_map<std::uint64_t, std::size_t> intersection;

@@ -30,6 +30,13 @@ enum class Protocol { kDefault, kTut };
 
 inline constexpr std::size_t kMinSegmentVertices = 100;
 
+// Segments smaller than these (vertices or points) are ignored as the protocols describe. Point
+// GT (LiDAR, as semantic-kitti-api scores it): things under 50 points, stuff of any size.
+struct SegmentMinimum {
+  std::size_t things = kMinSegmentVertices, stuff = kMinSegmentVertices;
+};
+inline constexpr SegmentMinimum kPointSegmentMinimum{50, 1};
+
 // How far (metres) a GT vertex may lie from the prediction and still take its labels: `given`
 // when positive, else the protocol's own: 0.10 m by default, none (+inf) under kTut, as the
 // paper's evaluator transfers.
@@ -44,9 +51,10 @@ struct ClassCounts {
 using PanopticCounts = std::map<int, ClassCounts>;
 
 // Matches the segments of one scene. `gt` and `prediction` label the same vertices (equal
-// lengths, else std::invalid_argument).
+// lengths, else std::invalid_argument); `minimum` replaces kMinSegmentVertices per kind.
 PanopticCounts count_matches(const PanopticLabels& gt, const PanopticLabels& prediction,
-                             const CategorySet& categories, Protocol protocol);
+                             const CategorySet& categories, Protocol protocol,
+                             SegmentMinimum minimum = {});
 
 // Pools scenes: adds every class's counts of `scene` into `total`.
 void accumulate(PanopticCounts& total, const PanopticCounts& scene);

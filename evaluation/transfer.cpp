@@ -39,8 +39,7 @@ std::array<std::uint8_t, 3> instance_color(std::int32_t id) {
 LabelledPoints read_labelled_ply(const std::filesystem::path& path) {
   Mesh mesh = read_ply(path);
   if (mesh.instances.empty() || mesh.labels.empty()) {
-    throw InputError(path.string(),
-                     "prediction PLY lacks the vertex properties instance and label");
+    throw InputError(path.string(), "PLY lacks the vertex properties instance and label");
   }
   return {std::move(mesh.vertices), std::move(mesh.instances), std::move(mesh.labels)};
 }

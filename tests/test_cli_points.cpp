@@ -1,6 +1,7 @@
 // `panopticvdb reconstruct` on point-cloud sequences: a generated points/ + pose/ sequence with
 // per-point labels (instances, checkpoint and resume), a generated KITTI layout (NaN pose
 // skipped, frame selection), the errors of mismatched options, and the real KITTI scan.
+#include <array>
 #include <catch2/catch.hpp>
 #include <cstring>
 #include <nlohmann/json.hpp>
@@ -91,6 +92,70 @@ TEST_CASE("reconstruct: a labelled point-cloud sequence gives one car and the bu
   const Mesh mesh = read_ply(out / "mesh.ply");
   const auto car_vertices = std::count(mesh.labels.begin(), mesh.labels.end(), 1);
   CHECK(car_vertices > 100);
+}
+
+// Scan 0's points in world coordinates as labelled GT (label = category, instance as given),
+// the car's points cycling through `car_parts` instance ids.
+fs::path write_point_gt(const fs::path& path, int car_parts) {
+  Box car = kCar;
+  car.instance = 1;
+  const Scan scan = scan_scene(kRoom, {car}, origin_of(0), 1.0, 45);
+  std::string ply =
+      "ply\nformat ascii 1.0\nelement vertex " + std::to_string(scan.world.size()) +
+      "\nproperty double x\nproperty double y\nproperty double z\nproperty int label\n"
+      "property int instance\nend_header\n";
+  int car_points = 0;
+  for (std::size_t i = 0; i < scan.world.size(); ++i) {
+    const int instance = scan.instance[i] == 1 ? 1 + car_points++ % car_parts : 0;
+    const Eigen::Vector3d& p = scan.world[i];
+    ply += std::to_string(p.x()) + " " + std::to_string(p.y()) + " " + std::to_string(p.z()) + " " +
+           std::to_string(scan.category[i]) + " " + std::to_string(instance) + "\n";
+  }
+  write_text(path, ply);
+  return path;
+}
+
+TEST_CASE("evaluate --gt-points: PQ on labelled GT points, the map's labels moved onto them") {
+  const fs::path out = fresh_dir("cli_points_eval");
+  REQUIRE(reconstruct(point_sequence(), out, kOptions).exit_code == 0);
+  const auto evaluate = [&](const fs::path& gt, const std::string& name) {
+    return cli("evaluate --gt-points " + q(gt) + " --prediction " + q(out / "map.vdb") +
+                   " --json " + q(out / (name + ".json")),
+               out / ("log_" + name));
+  };
+  // Exact GT: the car and the building are each one true positive (SemanticKITTI ids 1 and 13).
+  CommandResult r = evaluate(write_point_gt(out / "gt.ply", 1), "exact");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Catch::StartsWith("Panoptic quality (points: things of 50+ points"));
+  json pq = read_json(out / "exact.json");
+  const auto counts = [](const json& report, int id) {
+    for (const auto& c : report["classes"])
+      if (c["id"] == id) return std::array<int, 3>{c["TP"], c["FP"], c["FN"]};
+    return std::array<int, 3>{-1, -1, -1};
+  };
+  CHECK(counts(pq, 1) == std::array<int, 3>{1, 0, 0});
+  CHECK(counts(pq, 13) == std::array<int, 3>{1, 0, 0});
+  CHECK(pq["things"]["SQ"].get<double>() > 80);
+  CHECK(pq["stuff"]["SQ"].get<double>() > 90);
+  CHECK(pq["max_distance"] == 0.1);
+  // The GT car in three interleaved instances: each overlaps the one predicted car by about a
+  // third, so no match: three false negatives and one false positive.
+  r = evaluate(write_point_gt(out / "gt_split.ply", 3), "split");
+  REQUIRE(r.exit_code == 0);
+  pq = read_json(out / "split.json");
+  CHECK(counts(pq, 1) == std::array<int, 3>{0, 1, 3});
+  CHECK(counts(pq, 13) == std::array<int, 3>{1, 0, 0});
+  CHECK(pq["things"]["PQ"] == 0.0);
+  // ScanNet-only options do not mix with --gt-points, and the GT file must exist.
+  r = cli(
+      "evaluate --gt-points " + q(out / "gt.ply") + " --scene s --prediction " + q(out / "map.vdb"),
+      out / "log_mixed");
+  CHECK(r.exit_code != 0);
+  CHECK(r.err.find("--gt-points excludes --scene") != std::string::npos);
+  r = evaluate(out / "missing.ply", "missing");
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find((out / "missing.ply").string()) != std::string::npos);
 }
 
 TEST_CASE("reconstruct: a point-cloud run that failed after a checkpoint resumes to the same map") {

@@ -250,3 +250,29 @@ TEST_CASE("reports: JSON fields and markdown rows", "[evaluation][report]") {
   CHECK_THAT(md, Catch::Contains("| wall | 0 | 0 | 0 | - | - | - |"));
   CHECK_THAT(md, Catch::Contains("| **all** (1 classes) |  |  |  | 40.00 | 60.00 | 66.67 |"));
 }
+
+TEST_CASE("point GT minimum: things under 50 points are ignored, stuff of any size counts",
+          "[evaluation][pq][points]") {
+  // A 40-point chair, a 60-point table and a 40-point wall, each predicted exactly, plus a
+  // 30-point predicted chair on GT void.
+  Scene s;
+  s.add(kChair, 1, kChair, 1, 40).add(kTable, 2, kTable, 2, 60).add(kWall, 0, kWall, 0, 40);
+  s.add(0, 0, kChair, 9, 30);
+  const auto cats = pvdb::CategorySet::scannet20();
+  const PanopticCounts points =
+      count_matches(s.gt, s.prediction, cats, Protocol::kDefault, kPointSegmentMinimum);
+  CHECK(points.count(kChair) == 0);  // both chairs under 50 points: ignored, neither FN nor FP
+  CHECK(at(points, kTable).tp == 1);
+  CHECK(at(points, kTable).iou_sum == Approx(1.0));
+  CHECK(at(points, kWall).tp == 1);  // stuff: no minimum
+  CHECK(at(points, kWall).fp + at(points, kWall).fn == 0);
+  // The vertex protocol's 100-vertex minimum ignores all of them.
+  CHECK(s.counts(Protocol::kDefault).empty());
+  // A 60-point chair is counted, and the unmatched 60-point prediction on GT void is not an FP.
+  Scene big;
+  big.add(kChair, 1, kChair, 1, 60).add(0, 0, kChair, 9, 60);
+  const PanopticCounts c =
+      count_matches(big.gt, big.prediction, cats, Protocol::kDefault, kPointSegmentMinimum);
+  CHECK(at(c, kChair).tp == 1);
+  CHECK(at(c, kChair).fp == 0);
+}
