@@ -1,5 +1,6 @@
 #include "python/arrays.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -147,18 +148,17 @@ Intrinsics intrinsics_of(const py::handle& intrinsics, int width, int height) {
   return out;
 }
 
-SegmentationFrame segmentation_frame(const py::handle& ids, const py::handle& segments, int width,
-                                     int height) {
-  const py::array a = as_array(ids, "segmentation");
-  if (a.ndim() != 2)
-    throw py::value_error("segmentation must be a 2-D id image, not shape " + shape_text(a));
+namespace {
+// Segment indices (-1 = void) for integer `ids` (0 = void) named by the segment dicts; ids
+// that no dict names become void, with a warning counting their `unit`s (pixels, points).
+PointSegmentation indexed_segments(const py::array& a, const py::handle& segments, const char* name,
+                                   const char* unit) {
   if (a.dtype().kind() != 'i' && a.dtype().kind() != 'u')
-    throw py::value_error("segmentation must hold integer segment ids, not " + dtype_text(a));
-  require_size(a, "segmentation", width, height);
+    throw py::value_error(std::string(name) + " must hold integer segment ids, not " +
+                          dtype_text(a));
   if (segments.is_none())
-    throw py::value_error("segmentation needs its segments (a list of dicts)");
-
-  SegmentationFrame frame;
+    throw py::value_error(std::string(name) + " needs its segments (a list of dicts)");
+  PointSegmentation out;
   std::map<std::int64_t, int> index_of_id;
   int position = 0;
   for (const py::handle item : segments) {
@@ -169,7 +169,7 @@ SegmentationFrame segmentation_frame(const py::handle& ids, const py::handle& se
       if (!d.contains(key)) throw py::value_error(where + " lacks '" + key + "'");
     const auto id = d["id"].cast<std::int64_t>();
     if (id == 0) throw py::value_error(where + ": id 0 is void, not a segment");
-    if (!index_of_id.emplace(id, static_cast<int>(frame.segments.size())).second)
+    if (!index_of_id.emplace(id, static_cast<int>(out.segments.size())).second)
       throw py::value_error(where + ": id " + std::to_string(id) + " appears twice");
     Segment s;
     s.category_id = d["category_id"].cast<int>();
@@ -177,27 +177,62 @@ SegmentationFrame segmentation_frame(const py::handle& ids, const py::handle& se
     if (d.contains("score")) s.score = d["score"].cast<float>();
     if (!std::isfinite(s.score) || s.score < 0)
       throw py::value_error(where + ": score must be a finite non-negative number");
-    frame.segments.push_back(s);
+    out.segments.push_back(s);
   }
-  const auto id_image =
-      py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
-  const auto pixels = id_image.unchecked<2>();
+  const auto ids = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
+  const std::int64_t* id = ids.data();
+  out.segment_of_point.resize(static_cast<std::size_t>(ids.size()));
+  std::map<std::int64_t, std::size_t> unknown;  // id -> pixels or points
+  for (std::size_t i = 0; i < out.segment_of_point.size(); ++i) {
+    const auto found = id[i] == 0 ? index_of_id.end() : index_of_id.find(id[i]);
+    out.segment_of_point[i] = found == index_of_id.end() ? -1 : found->second;
+    if (id[i] != 0 && found == index_of_id.end()) ++unknown[id[i]];
+  }
+  for (const auto& [unnamed, count] : unknown) {
+    out.warnings.push_back(std::string(name) + ": id " + std::to_string(unnamed) + " (" +
+                           std::to_string(count) + " " + unit + ") has no segment dict, made void");
+  }
+  return out;
+}
+}  // namespace
+
+SegmentationFrame segmentation_frame(const py::handle& ids, const py::handle& segments, int width,
+                                     int height) {
+  const py::array a = as_array(ids, "segmentation");
+  if (a.ndim() != 2)
+    throw py::value_error("segmentation must be a 2-D id image, not shape " + shape_text(a));
+  if (a.dtype().kind() == 'i' || a.dtype().kind() == 'u')
+    require_size(a, "segmentation", width, height);
+  PointSegmentation indexed = indexed_segments(a, segments, "segmentation", "pixels");
+  SegmentationFrame frame;
   frame.segment_index = cv::Mat(height, width, CV_32S);
-  std::map<std::int64_t, std::size_t> unknown;  // id -> pixels
-  for (int y = 0; y < height; ++y) {
-    auto* row = frame.segment_index.ptr<std::int32_t>(y);
-    for (int x = 0; x < width; ++x) {
-      const std::int64_t id = pixels(y, x);
-      const auto found = id == 0 ? index_of_id.end() : index_of_id.find(id);
-      row[x] = found == index_of_id.end() ? -1 : found->second;
-      if (id != 0 && found == index_of_id.end()) ++unknown[id];
-    }
-  }
-  for (const auto& [id, count] : unknown) {
-    frame.warnings.push_back("segmentation: id " + std::to_string(id) + " (" +
-                             std::to_string(count) + " pixels) has no segment dict, made void");
-  }
+  std::copy(indexed.segment_of_point.begin(), indexed.segment_of_point.end(),
+            frame.segment_index.ptr<std::int32_t>());
+  frame.segments = std::move(indexed.segments);
+  frame.warnings = std::move(indexed.warnings);
   return frame;
+}
+
+std::vector<Eigen::Vector3f> point_rows(const py::handle& points) {
+  const py::array a = as_array(points, "points");
+  if (a.ndim() != 2 || a.shape(1) != 3)
+    throw py::value_error("points must be an N x 3 array (sensor frame, metres), not shape " +
+                          shape_text(a));
+  if (a.dtype().kind() != 'f')
+    throw py::value_error("points must be float32 or float64, not " + dtype_text(a));
+  const auto xyz = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(a);
+  std::vector<Eigen::Vector3f> rows(static_cast<std::size_t>(a.shape(0)));
+  std::memcpy(rows.data(), xyz.data(), rows.size() * sizeof(Eigen::Vector3f));
+  return rows;
+}
+
+PointSegmentation point_segmentation(const py::handle& ids, const py::handle& segments,
+                                     std::size_t points) {
+  const py::array a = as_array(ids, "segmentation");
+  if (a.ndim() != 1 || static_cast<std::size_t>(a.shape(0)) != points)
+    throw py::value_error("segmentation must hold one id per point (" + std::to_string(points) +
+                          "), not shape " + shape_text(a));
+  return indexed_segments(a, segments, "segmentation", "points");
 }
 
 py::array_t<std::int32_t> segment_ids(const SegmentationFrame& frame) {

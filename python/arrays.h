@@ -37,6 +37,13 @@ Intrinsics intrinsics_of(const py::handle& intrinsics, int width, int height);
 SegmentationFrame segmentation_frame(const py::handle& ids, const py::handle& segments, int width,
                                      int height);
 
+// An N x 3 float array of points (sensor frame, metres).
+std::vector<Eigen::Vector3f> point_rows(const py::handle& points);
+
+// One integer id per point (0 = void) plus segment dicts, as the engine's point segmentation.
+PointSegmentation point_segmentation(const py::handle& ids, const py::handle& segments,
+                                     std::size_t points);
+
 // A segmentation as an int32 id image (segment index + 1, 0 = void) and its segment dicts.
 py::array_t<std::int32_t> segment_ids(const SegmentationFrame& frame);
 py::list segment_dicts(const SegmentationFrame& frame);

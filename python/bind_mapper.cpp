@@ -201,6 +201,37 @@ void bind_mapper(py::module_& m) {
           "category_id, isthing, score}]; frame numbers count on from 0 unless given. Returns "
           "the frame's stats")
       .def(
+          "integrate_points",
+          [](MapperHandle& self, const py::handle& points, const py::handle& pose,
+             const py::handle& segmentation, const py::handle& segments, std::optional<int> frame) {
+            PointFrameInput in;
+            in.points = point_rows(points);
+            in.sensor_to_world = pose_matrix(pose, "pose");
+            PointSegmentation seg;
+            if (!segmentation.is_none()) {
+              seg = point_segmentation(segmentation, segments, in.points.size());
+              in.segmentation = &seg;
+            } else if (!segments.is_none()) {
+              throw py::value_error("segments given without per-point segmentation ids");
+            }
+            FrameStats stats;
+            {
+              py::gil_scoped_release unlocked;
+              const std::lock_guard<std::mutex> guard(self.lock);
+              in.frame_number = frame.value_or(self.next_frame);
+              stats = self.mapper.integrate(in);
+              self.next_frame = in.frame_number + 1;
+            }
+            self.stats.push_back(stats_dict(stats, in.frame_number, seg.warnings));
+            return self.stats.back();
+          },
+          py::arg("points"), py::arg("pose"), py::arg("segmentation") = py::none(),
+          py::arg("segments") = py::none(), py::arg("frame") = py::none(),
+          "Integrates one range scan (LiDAR): points N x 3 in the sensor frame, pose 4 x 4 "
+          "sensor-to-world (the sensor at its translation), optional per-point segment ids "
+          "(0 = void) with segments [{id, category_id, isthing, score}]; as reconstruct on a "
+          "point-cloud sequence. Returns the scan's stats")
+      .def(
           "mesh",
           [](MapperHandle& self, const std::string& color) {
             const MeshColor how = parse_mesh_color(color);

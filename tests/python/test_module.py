@@ -275,3 +275,38 @@ def test_bad_input_raises_the_cli_messages(room, tmp_path):
     depth[0, :] = np.nan
     depth[1, :] = -1
     assert mapper.integrate(depth, K, np.eye(4))["valid_pixels"] == 160 * 118
+
+
+def wall_scan(distance=3.0):
+    """Rays from the sensor over +-30 degrees onto the plane x = distance (sensor frame)."""
+    angles = np.radians(np.arange(-30, 30.01, 0.5))
+    az, el = np.meshgrid(angles, angles)
+    y, z = distance * np.tan(az), distance * np.tan(el)
+    return np.stack([np.full(y.size, distance), y.ravel(), z.ravel()], axis=1)
+
+
+def test_range_scans_mesh_a_wall_and_label_its_halves():
+    mapper = panopticvdb.Mapper(voxel_size=0.1, truncation=0.3)
+    points = wall_scan()
+    ids = np.where(points[:, 1] < 0, 4, 8)  # y < 0: a car (thing), else the building (stuff)
+    segments = [{"id": 4, "category_id": 1, "isthing": True},
+                {"id": 8, "category_id": 13, "isthing": False}]
+    for step in range(3):
+        pose = np.eye(4)
+        pose[2, 3] = 0.05 * step  # the sensor rises; the wall stays at x = 3 in the world
+        stats = mapper.integrate_points(points.astype(np.float32), pose, segmentation=ids,
+                                        segments=segments)
+        assert stats["valid_pixels"] == len(points)
+    mesh = mapper.mesh(color="instance")
+    inner = np.abs(mesh.vertices[:, 1:]).max(axis=1) < 1.2  # away from the scan's rim
+    assert inner.sum() > 200
+    assert np.abs(mesh.vertices[inner, 0] - 3.0).max() < 0.2 * 0.1
+    instances = {i["class"]: i for i in mapper.instances()}
+    assert instances[1]["thing"] and not instances[13]["thing"]
+    left = inner & (mesh.vertices[:, 1] < -0.2)
+    right = inner & (mesh.vertices[:, 1] > 0.2)
+    assert (mesh.label[left] == 1).mean() > 0.95 and (mesh.label[right] == 13).mean() > 0.95
+    with pytest.raises(ValueError, match="points must be an N x 3 array"):
+        mapper.integrate_points(points[:, :2], np.eye(4))
+    with pytest.raises(ValueError, match=r"one id per point \(%d\)" % len(points)):
+        mapper.integrate_points(points, np.eye(4), segmentation=ids[:-1], segments=segments)
