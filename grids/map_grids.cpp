@@ -46,21 +46,38 @@ std::vector<LeafSet> MapGrids::touch_leaves(const std::vector<openvdb::Coord>& o
   return leaves;
 }
 
+namespace {
+
+// Removes the leaf at o and then each internal node above it that this leaves without children
+// or active tiles, so the tree's topology (and the .vdb bytes) depends only on the observed
+// voxels, not on which empty leaves were allocated and pruned on the way.
+template <typename TreeT>
+void remove_leaf(TreeT& tree, const openvdb::Coord& o) {
+  using Upper = typename TreeT::RootNodeType::ChildNodeType;
+  using Lower = typename Upper::ChildNodeType;
+  const auto& background = tree.background();
+  delete tree.template stealNode<typename TreeT::LeafNodeType>(o, background, false);
+  const Lower* lower = tree.template probeConstNode<Lower>(o);
+  if (!lower || !lower->getChildMask().isOff() || !lower->getValueMask().isOff()) return;
+  delete tree.template stealNode<Lower>(o, background, false);
+  const Upper* upper = tree.template probeConstNode<Upper>(o);
+  if (!upper || !upper->getChildMask().isOff() || !upper->getValueMask().isOff()) return;
+  delete tree.template stealNode<Upper>(o, background, false);
+  tree.root().eraseBackgroundTiles();  // the inactive tile stealNode left in the root's table
+}
+
+}  // namespace
+
 std::size_t MapGrids::prune_unobserved(const std::vector<openvdb::Coord>& origins) {
   std::size_t removed = 0;
   for (const openvdb::Coord& o : origins) {
     const auto* leaf = tsdf->tree().probeConstLeaf(o);
     if (!leaf || !leaf->isEmpty()) continue;
-    delete tsdf->tree().stealNode<openvdb::FloatTree::LeafNodeType>(o, tsdf->background(), false);
-    delete weight->tree().stealNode<openvdb::FloatTree::LeafNodeType>(o, weight->background(),
-                                                                      false);
-    delete instance->tree().stealNode<openvdb::Int32Tree::LeafNodeType>(o, instance->background(),
-                                                                        false);
-    delete instance_weight->tree().stealNode<openvdb::FloatTree::LeafNodeType>(
-        o, instance_weight->background(), false);
-    if (color)
-      delete color->tree().stealNode<openvdb::Vec3STree::LeafNodeType>(o, color->background(),
-                                                                       false);
+    remove_leaf(tsdf->tree(), o);
+    remove_leaf(weight->tree(), o);
+    remove_leaf(instance->tree(), o);
+    remove_leaf(instance_weight->tree(), o);
+    if (color) remove_leaf(color->tree(), o);
     ++removed;
   }
   return removed;

@@ -42,8 +42,9 @@ struct MapGrids {
   std::vector<LeafSet> touch_leaves(const std::vector<openvdb::Coord>& origins,
                                     std::vector<openvdb::Coord>* created = nullptr);
 
-  // Removes, from every grid, the leaves at these origins that hold no observed voxel.
-  // Invalidates LeafSet pointers to them. Returns how many were removed.
+  // Removes, from every grid, the leaves at these origins that hold no observed voxel, and the
+  // internal nodes that are left empty, so the topology depends on the observed voxels only.
+  // Invalidates LeafSet pointers to them. Returns how many leaves were removed.
   std::size_t prune_unobserved(const std::vector<openvdb::Coord>& origins);
 
   std::size_t leaf_count() const;
