@@ -19,11 +19,11 @@ namespace {
 
 using openvdb::Coord;
 
+using detail::cell_key;
 using detail::cell_of_key;
 using detail::CellCollector;
 using detail::kLeafDim;
 using detail::kLeafVoxels;
-using detail::leaf_of;
 using detail::origin_of_cell;
 using detail::walk_leaf_cells;
 
@@ -35,75 +35,299 @@ struct Camera {
 
 }  // namespace
 
-std::vector<Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& grids,
-                                     const IntegrationOptions& options) {
+namespace {
+
+// Min and max of the valid depths (> 0) over square tiles of 2^L x 2^L pixels, level L >= 1
+// (level 0 is the image itself), for conservative range queries.
+class DepthPyramid {
+ public:
+  explicit DepthPyramid(const cv::Mat& depth) : depth_(depth) {
+    constexpr float inf = std::numeric_limits<float>::infinity();
+    int w = depth.cols, h = depth.rows;
+    while (w > 1 || h > 1) {
+      const int pw = w, ph = h;
+      w = (w + 1) / 2, h = (h + 1) / 2;
+      Level next{w, h, std::vector<float>(std::size_t(w) * h),
+                 std::vector<float>(std::size_t(w) * h)};
+      for (int v = 0; v < h; ++v) {
+        const int r0 = 2 * v, r1 = std::min(2 * v + 1, ph - 1);
+        float* lo = next.lo.data() + std::size_t(v) * w;
+        float* hi = next.hi.data() + std::size_t(v) * w;
+        if (levels_.empty()) {
+          // Invalid pixels (0, NaN, negative) count as +inf for the min and -inf for the max.
+          const float* a = depth.ptr<float>(r0);
+          const float* b = depth.ptr<float>(r1);
+          auto low = [](float d) { return d > 0 ? d : inf; };
+          auto high = [](float d) { return d > 0 ? d : -inf; };
+          for (int u = 0; u < w; ++u) {
+            const int c0 = 2 * u, c1 = std::min(2 * u + 1, pw - 1);
+            lo[u] = std::min(std::min(low(a[c0]), low(a[c1])), std::min(low(b[c0]), low(b[c1])));
+            hi[u] =
+                std::max(std::max(high(a[c0]), high(a[c1])), std::max(high(b[c0]), high(b[c1])));
+          }
+        } else {
+          const Level& prev = levels_.back();
+          const float* alo = prev.lo.data() + std::size_t(r0) * pw;
+          const float* blo = prev.lo.data() + std::size_t(r1) * pw;
+          const float* ahi = prev.hi.data() + std::size_t(r0) * pw;
+          const float* bhi = prev.hi.data() + std::size_t(r1) * pw;
+          for (int u = 0; u < w; ++u) {
+            const int c0 = 2 * u, c1 = std::min(2 * u + 1, pw - 1);
+            lo[u] = std::min(std::min(alo[c0], alo[c1]), std::min(blo[c0], blo[c1]));
+            hi[u] = std::max(std::max(ahi[c0], ahi[c1]), std::max(bhi[c0], bhi[c1]));
+          }
+        }
+      }
+      levels_.push_back(std::move(next));
+    }
+  }
+
+  // Whether a valid depth in [lo, hi] may lie among the pixels [u0, u1] x [v0, v1] (inclusive,
+  // inside the image): exact for a few pixels, else true when a tile overlapping the rectangle
+  // has its depths' range meet [lo, hi].
+  bool any_within(int u0, int v0, int u1, int v1, float lo, float hi) const {
+    // The finest level where the rectangle spans at most 4 x 4 tiles: none finer than the one
+    // where its larger side spans 2 to 3 tiles.
+    const unsigned side = static_cast<unsigned>(std::max(u1 - u0, v1 - v0));
+    int level = side <= 3 ? 0 : 30 - __builtin_clz(side);
+    while ((u1 >> level) - (u0 >> level) > 3 || (v1 >> level) - (v0 >> level) > 3) ++level;
+    if (level == 0) {
+      for (int v = v0; v <= v1; ++v) {
+        const float* row = depth_.ptr<float>(v);
+        for (int u = u0; u <= u1; ++u)
+          if (row[u] >= lo && row[u] <= hi && row[u] > 0) return true;
+      }
+      return false;
+    }
+    const Level& l = levels_[level - 1];
+    for (int v = v0 >> level; v <= v1 >> level; ++v)
+      for (int u = u0 >> level; u <= u1 >> level; ++u) {
+        const std::size_t i = std::size_t(v) * l.w + u;
+        if (l.lo[i] <= hi && l.hi[i] >= lo) return true;
+      }
+    return false;
+  }
+
+  // Over the whole image.
+  bool range(float& lo, float& hi) const {
+    lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    if (levels_.empty()) {  // a single pixel
+      if (depth_.total() == 1 && depth_.at<float>(0, 0) > 0) lo = hi = depth_.at<float>(0, 0);
+    } else {
+      lo = levels_.back().lo[0], hi = levels_.back().hi[0];
+    }
+    return lo <= hi;
+  }
+
+ private:
+  struct Level {
+    int w, h;
+    std::vector<float> lo, hi;
+  };
+  const cv::Mat& depth_;
+  std::vector<Level> levels_;  // levels_[i] holds level i + 1
+};
+
+// Whether an axis-aligned box of voxel centres can hold a voxel that pass 1 updates without
+// carving: one that lies in front of the camera, projects onto a valid pixel and whose depth
+// along the camera axis is within truncation of that pixel's depth. Conservative: the box is
+// bounded by its axis-aligned box in camera space (the part at z >= the nearest band depth), whose
+// projection bounds the pixels it can reach, whose z range bounds the depths; the test asks the
+// pyramid for a depth within truncation of that range among those pixels. Margins cover the
+// rounding of pass 1's arithmetic (float sdf, voxel positions stepped voxel by voxel).
+class BandTest {
+ public:
+  BandTest(const DepthFrame& frame, double voxel_size, double truncation,
+           const DepthPyramid& depths)
+      : depths_(depths), k_(frame.k), width_(frame.depth.cols), height_(frame.depth.rows) {
+    const Eigen::Matrix3d R = frame.camera_to_world.topLeftCorner<3, 3>();
+    const Eigen::Vector3d t = frame.camera_to_world.topRightCorner<3, 1>();
+    to_cam_ = R.transpose() * voxel_size;
+    cam_offset_ = -R.transpose() * t;
+    half_extent_ = to_cam_.cwiseAbs().rowwise().sum() / 2;  // of a box of 2 x 2 x 2 centres
+    truncation_ = truncation + kDepthMargin;
+    float lo = 0, hi = 0;
+    any_ = depths.range(lo, hi);
+    z_lo_ = lo - truncation_, z_hi_ = hi + truncation_;
+    z_clip_ = std::max(1e-6, z_lo_);
+  }
+
+  bool any() const { return any_; }
+
+  // Camera-space corners of the image frustum between the nearest and farthest band depths.
+  std::vector<Eigen::Vector3d> frustum_corners() const {
+    std::vector<Eigen::Vector3d> out;
+    for (double z : {z_clip_, z_hi_})
+      for (double u : {-0.5, width_ - 0.5})
+        for (double v : {-0.5, height_ - 0.5})
+          out.emplace_back((u - k_.cx) / k_.fx * z, (v - k_.cy) / k_.fy * z, z);
+    return out;
+  }
+
+  // Voxel centres o + [0, n - 1]^3 (index space).
+  bool may_reach(const Coord& o, int n) const {
+    if (n == 1) return voxel_may_reach(o);
+    const Eigen::Vector3d c =
+        to_cam_ * (Eigen::Vector3d(o.x(), o.y(), o.z()).array() + 0.5 * (n - 1)).matrix() +
+        cam_offset_;
+    const Eigen::Vector3d h = half_extent_ * (n - 1);
+    const double z0 = std::max(c.z() - h.z(), z_clip_), z1 = c.z() + h.z();
+    if (z1 < z_lo_ || z0 > z_hi_ || z0 > z1) return false;
+    // x / z over the box [x0, x1] x [z0, z1] (z0 > 0) is smallest at x0 and the far z when x0 >= 0.
+    auto span = [](double x0, double x1, double z0, double z1, double f, double centre, int size,
+                   int& first, int& last) {
+      const double lo = f * x0 / (x0 >= 0 ? z1 : z0) + centre,
+                   hi = f * x1 / (x1 >= 0 ? z0 : z1) + centre;
+      first = std::max(0, pixel_floor(std::max(lo, -2.0) + 0.5 - kPixelMargin));
+      last = std::min(size - 1, pixel_floor(std::min(hi, size + 1.0) + 0.5 + kPixelMargin));
+      return first <= last;
+    };
+    int u0, u1, v0, v1;
+    if (!span(c.x() - h.x(), c.x() + h.x(), z0, z1, k_.fx, k_.cx, width_, u0, u1) ||
+        !span(c.y() - h.y(), c.y() + h.y(), z0, z1, k_.fy, k_.cy, height_, v0, v1))
+      return false;
+    return depths_.any_within(u0, v0, u1, v1, static_cast<float>(z0 - truncation_),
+                              static_cast<float>(z1 + truncation_));
+  }
+
+ private:
+  // floor(x) for x >= -4 (pixel coordinates are clamped first).
+  static int pixel_floor(double x) { return static_cast<int>(x + 4.0) - 4; }
+
+  // The same for one voxel centre: its one pixel, or two when it projects within the margin of
+  // a pixel boundary.
+  bool voxel_may_reach(const Coord& o) const {
+    const Eigen::Vector3d c = to_cam_ * Eigen::Vector3d(o.x(), o.y(), o.z()) + cam_offset_;
+    if (c.z() < z_clip_ || c.z() > z_hi_) return false;
+    const double fu = std::clamp(k_.fx * c.x() / c.z() + k_.cx, -2.0, width_ + 1.0);
+    const double fv = std::clamp(k_.fy * c.y() / c.z() + k_.cy, -2.0, height_ + 1.0);
+    const int u0 = std::max(0, pixel_floor(fu + 0.5 - kPixelMargin)),
+              u1 = std::min(width_ - 1, pixel_floor(fu + 0.5 + kPixelMargin));
+    const int v0 = std::max(0, pixel_floor(fv + 0.5 - kPixelMargin)),
+              v1 = std::min(height_ - 1, pixel_floor(fv + 0.5 + kPixelMargin));
+    if (u0 > u1 || v0 > v1) return false;
+    return depths_.any_within(u0, v0, u1, v1, static_cast<float>(c.z() - truncation_),
+                              static_cast<float>(c.z() + truncation_));
+  }
+
+  static constexpr double kDepthMargin = 1e-4;  // metres
+  static constexpr double kPixelMargin = 1e-3;  // pixels
+  const DepthPyramid& depths_;
+  Intrinsics k_;
+  int width_, height_;
+  Eigen::Matrix3d to_cam_;  // index -> camera frame: to_cam_ * ijk + cam_offset_
+  Eigen::Vector3d cam_offset_, half_extent_;
+  double truncation_ = 0, z_lo_ = 0, z_hi_ = 0, z_clip_ = 0;
+  bool any_ = false;
+};
+
+struct BandCell {
+  std::uint64_t key;    // cell_key of the leaf cell
+  std::uint64_t boxes;  // BandLeaves::boxes
+};
+
+Coord octant(const Coord& o, int i, int h) {
+  return o + Coord(i & 1 ? h : 0, i & 2 ? h : 0, i & 4 ? h : 0);
+}
+
+// Adds every leaf inside the node of n^3 voxels at o (n a power of two >= kLeafDim) that holds a
+// voxel passing the test, refining node by node; inside a leaf, its boxes of 4^3 and 2^3 voxels
+// give the leaf's mask, and a leaf is kept when a voxel of a marked box passes on its own.
+void collect_band_leaves(const BandTest& test, const Coord& o, int n, std::vector<BandCell>& out) {
+  if (!test.may_reach(o, n)) return;
+  if (n > kLeafDim) {
+    for (int i = 0; i < 8; ++i) collect_band_leaves(test, octant(o, i, n / 2), n / 2, out);
+    return;
+  }
+  std::uint64_t boxes = 0;
+  for (int i = 0; i < 8; ++i) {
+    const Coord o4 = octant(o, i, 4);
+    if (!test.may_reach(o4, 4)) continue;
+    for (int j = 0; j < 8; ++j) {
+      const Coord o2 = octant(o4, j, 2), l = o2 - o;
+      if (test.may_reach(o2, 2))
+        boxes |= std::uint64_t{1} << (((l.x() >> 1) << 4) | ((l.y() >> 1) << 2) | (l.z() >> 1));
+    }
+  }
+  for (std::uint64_t rest = boxes; rest; rest &= rest - 1) {
+    const int b = __builtin_ctzll(rest);
+    const Coord o2 = o + Coord((b >> 4) << 1, ((b >> 2) & 3) << 1, (b & 3) << 1);
+    for (int i = 0; i < 8; ++i)
+      if (test.may_reach(octant(o2, i, 1), 1)) {
+        out.push_back(
+            {cell_key(Coord(o.x() / kLeafDim, o.y() / kLeafDim, o.z() / kLeafDim)), boxes});
+        return;
+      }
+  }
+}
+
+int floor_to(double x, int n) { return static_cast<int>(std::floor(x / n)) * n; }
+
+}  // namespace
+
+BandLeaves find_band(const DepthFrame& frame, const MapGrids& grids,
+                     const IntegrationOptions& options) {
   const double vs = grids.settings.voxel_size;
   const double trunc = grids.settings.truncation;
   const Camera cam(frame.camera_to_world);
   const Intrinsics& k = frame.k;
   const Eigen::Vector3d origin_q = cam.t / vs;
-  tbb::enumerable_thread_specific<CellCollector> collectors;
-  // Work in blocks of kBlock x kBlock pixels. A block whose depths lie within one truncation of
-  // each other is covered at once: every leaf cell touching the bounding box of its frustum
-  // piece [min - truncation, max + truncation] (conservative; leaves that stay empty are pruned
-  // after integration). Blocks straddling a depth edge fall back to one ray walk per pixel.
-  constexpr int kBlock = 8;
-  const int blocks_x = (frame.depth.cols + kBlock - 1) / kBlock;
-  const int blocks_y = (frame.depth.rows + kBlock - 1) / kBlock;
-  auto point_q = [&](double u, double v, double depth) {
-    const Eigen::Vector3d ray((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
-    return Eigen::Vector3d(origin_q + cam.R * ray * (depth / vs));
-  };
-  tbb::parallel_for(tbb::blocked_range<int>(0, blocks_x * blocks_y), [&](const auto& range) {
-    CellCollector& out = collectors.local();
-    auto exists = grids.tsdf->getConstAccessor();
-    for (int b = range.begin(); b != range.end(); ++b) {
-      const int u0 = (b % blocks_x) * kBlock, v0 = (b / blocks_x) * kBlock;
-      const int u1 = std::min(u0 + kBlock, frame.depth.cols), v1 = std::min(v0 + kBlock, frame.depth.rows);
-      float dmin = std::numeric_limits<float>::max(), dmax = 0;
-      for (int v = v0; v < v1; ++v) {
-        const float* drow = frame.depth.ptr<float>(v);
-        for (int u = u0; u < u1; ++u)
-          if (drow[u] > 0) dmin = std::min(dmin, drow[u]), dmax = std::max(dmax, drow[u]);
-      }
-      if (dmax == 0) continue;
-      if (dmax - dmin <= trunc) {
-        const double near = std::max(dmin - trunc, 1e-3), far = dmax + trunc;
-        Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::max());
-        Eigen::Vector3d hi = -lo;
-        for (double depth : {near, far})
-          for (double cu : {u0 - 0.5, u1 - 0.5})
-            for (double cv : {v0 - 0.5, v1 - 0.5}) {
-              const Eigen::Vector3d q = point_q(cu, cv, depth);
-              lo = lo.cwiseMin(q);
-              hi = hi.cwiseMax(q);
-            }
-        // Voxel centres within half a voxel of the box may project into the block.
-        const Coord cl = leaf_of(lo.array() - 0.5), ch = leaf_of(hi.array() + 0.5);
-        for (int x = cl.x(); x <= ch.x(); ++x)
-          for (int y = cl.y(); y <= ch.y(); ++y)
-            for (int z = cl.z(); z <= ch.z(); ++z) out.add(Coord(x, y, z));
-      } else {
-        for (int v = v0; v < v1; ++v) {
-          const float* drow = frame.depth.ptr<float>(v);
-          for (int u = u0; u < u1; ++u) {
-            const double d = drow[u];
-            if (!(d > 0)) continue;
-            const double near = std::max(d - trunc, 1e-3), far = d + trunc;
-            const Eigen::Vector3d a = point_q(u, v, near), bq = point_q(u, v, far);
-            // Voxel centres up to half a pixel off the ray project onto it: pad the segment's box
-            // by that much (at most a few cells, the band being 2 truncations long).
-            const double footprint = far / std::min(k.fx, k.fy);  // pixel width at the far end
-            const double r = 0.5 * footprint / vs + 0.5;
-            const Eigen::Vector3d lo = a.cwiseMin(bq).array() - r, hi = a.cwiseMax(bq).array() + r;
-            const Coord cl = leaf_of(lo), ch = leaf_of(hi);
-            for (int x = cl.x(); x <= ch.x(); ++x)
-              for (int y = cl.y(); y <= ch.y(); ++y)
-                for (int z = cl.z(); z <= ch.z(); ++z) out.add(Coord(x, y, z));
-          }
-        }
-      }
-      if (options.carve) {
+  tbb::enumerable_thread_specific<std::vector<BandCell>> band_cells;
+  tbb::enumerable_thread_specific<CellCollector> collectors;  // carving
+
+  // The band: octree descent over the frustum's bounding box, from nodes of a few metres down to
+  // leaves, their boxes of 2^3 voxels and single voxels, dropping every node BandTest rules out.
+  // Work per frame follows the band's area, not the pixel count; each leaf is visited once.
+  const DepthPyramid depths(frame.depth);
+  const BandTest test(frame, vs, trunc, depths);
+  if (test.any()) {
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()),
+                    hi = -lo;
+    for (const Eigen::Vector3d& c : test.frustum_corners()) {
+      const Eigen::Vector3d q = origin_q + cam.R * c / vs;
+      lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
+    }
+    lo.array() -= 1, hi.array() += 1;
+    int n = kLeafDim;
+    while ((hi - lo).maxCoeff() > 8.0 * n) n *= 2;
+    std::vector<Coord> nodes;
+    for (int x = floor_to(lo.x(), n); x <= hi.x(); x += n)
+      for (int y = floor_to(lo.y(), n); y <= hi.y(); y += n)
+        for (int z = floor_to(lo.z(), n); z <= hi.z(); z += n) nodes.emplace_back(x, y, z);
+    // Refine serially until there is enough work to share.
+    while (n > kLeafDim && nodes.size() < 64) {
+      std::vector<Coord> children;
+      const int h = n / 2;
+      for (const Coord& o : nodes)
+        if (test.may_reach(o, n))
+          for (int i = 0; i < 8; ++i) children.push_back(octant(o, i, h));
+      nodes.swap(children);
+      n = h;
+    }
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes.size(), 1), [&](const auto& range) {
+      std::vector<BandCell>& out = band_cells.local();
+      for (std::size_t i = range.begin(); i != range.end(); ++i)
+        collect_band_leaves(test, nodes[i], n, out);
+    });
+  }
+
+  if (options.carve) {
+    // The allocated leaves between the camera and the band, along rays from every carve_stride-th
+    // pixel of each 8 x 8 block.
+    constexpr int kBlock = 8;
+    const int blocks_x = (frame.depth.cols + kBlock - 1) / kBlock;
+    const int blocks_y = (frame.depth.rows + kBlock - 1) / kBlock;
+    auto point_q = [&](double u, double v, double depth) {
+      const Eigen::Vector3d ray((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
+      return Eigen::Vector3d(origin_q + cam.R * ray * (depth / vs));
+    };
+    tbb::parallel_for(tbb::blocked_range<int>(0, blocks_x * blocks_y), [&](const auto& range) {
+      CellCollector& out = collectors.local();
+      auto exists = grids.tsdf->getConstAccessor();
+      for (int b = range.begin(); b != range.end(); ++b) {
+        const int u0 = (b % blocks_x) * kBlock, v0 = (b / blocks_x) * kBlock;
+        const int u1 = std::min(u0 + kBlock, frame.depth.cols),
+                  v1 = std::min(v0 + kBlock, frame.depth.rows);
         for (int v = v0; v < v1; v += options.carve_stride) {
           const float* drow = frame.depth.ptr<float>(v);
           for (int u = u0; u < u1; u += options.carve_stride) {
@@ -115,25 +339,55 @@ std::vector<Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& gr
           }
         }
       }
-    }
-  });
-  std::vector<CellCollector*> parts;
-  for (auto& c : collectors) parts.push_back(&c);
-  tbb::parallel_for(std::size_t{0}, parts.size(), [&](std::size_t i) { parts[i]->sort_unique(); });
-  std::vector<std::uint64_t> keys;
-  for (auto* p : parts) {
-    const auto middle = keys.insert(keys.end(), p->keys.begin(), p->keys.end());
-    std::inplace_merge(keys.begin(), middle, keys.end());
+    });
   }
-  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
-  std::vector<Coord> origins(keys.size());
-  for (std::size_t i = 0; i < keys.size(); ++i) origins[i] = origin_of_cell(cell_of_key(keys[i]));
-  return origins;
+
+  std::vector<BandCell> cells;
+  for (auto& part : band_cells) cells.insert(cells.end(), part.begin(), part.end());
+  std::sort(cells.begin(), cells.end(),
+            [](const BandCell& a, const BandCell& b) { return a.key < b.key; });
+  if (options.carve) {
+    // Carved leaves: every voxel may change.
+    std::vector<CellCollector*> parts;
+    for (auto& c : collectors) parts.push_back(&c);
+    tbb::parallel_for(std::size_t{0}, parts.size(),
+                      [&](std::size_t i) { parts[i]->sort_unique(); });
+    std::vector<std::uint64_t> keys;
+    for (auto* p : parts) {
+      const auto middle = keys.insert(keys.end(), p->keys.begin(), p->keys.end());
+      std::inplace_merge(keys.begin(), middle, keys.end());
+    }
+    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    std::vector<BandCell> merged;
+    merged.reserve(cells.size() + keys.size());
+    auto c = cells.begin();
+    for (const std::uint64_t key : keys) {
+      for (; c != cells.end() && c->key < key; ++c) merged.push_back(*c);
+      if (c != cells.end() && c->key == key) ++c;
+      merged.push_back({key, ~std::uint64_t{0}});
+    }
+    merged.insert(merged.end(), c, cells.end());
+    cells.swap(merged);
+  }
+  BandLeaves band;
+  band.origins.reserve(cells.size());
+  band.boxes.reserve(cells.size());
+  for (const BandCell& c : cells) {
+    band.origins.push_back(origin_of_cell(cell_of_key(c.key)));
+    band.boxes.push_back(c.boxes);
+  }
+  return band;
+}
+
+std::vector<Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& grids,
+                                     const IntegrationOptions& options) {
+  return find_band(frame, grids, options).origins;
 }
 
 IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& leaves,
                                   const DepthFrame& frame, const IntegrationOptions& options,
-                                  const LabelPass* labels) {
+                                  const LabelPass* labels,
+                                  const std::vector<std::uint64_t>* boxes) {
   const float trunc = static_cast<float>(grids.settings.truncation);
   const float band = options.label_band > 0 ? options.label_band : trunc;
   const double vs = grids.settings.voxel_size;
@@ -158,11 +412,16 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
       const Eigen::Vector3d p0 = Rt * (Eigen::Vector3d(o.x(), o.y(), o.z()) * vs - cam.t);
       float* tsdf = leaf.tsdf->buffer().data();
       float* weight = leaf.weight->buffer().data();
+      const std::uint64_t marked = boxes && !options.carve ? (*boxes)[li] : ~std::uint64_t{0};
       for (int x = 0; x < kLeafDim; ++x) {
         for (int y = 0; y < kLeafDim; ++y) {
+          // The marked boxes of this column, one bit per two voxels along z.
+          const unsigned column = (marked >> (((x >> 1) << 4) | ((y >> 1) << 2))) & 0xF;
+          if (!column) continue;
+          // Stepped as without a mask, so a voxel's arithmetic (and value) does not depend on it.
           Eigen::Vector3d p = p0 + step_x * x + step_y * y;
           for (int z = 0; z < kLeafDim; ++z, p += step_z) {
-            if (p.z() <= 1e-6) continue;
+            if (!((column >> (z >> 1)) & 1) || p.z() <= 1e-6) continue;
             const double fu = k.fx * p.x() / p.z() + k.cx, fv = k.fy * p.y() / p.z() + k.cy;
             if (!(fu >= -0.5 && fu < width - 0.5 && fv >= -0.5 && fv < height - 0.5)) continue;
             const int u = static_cast<int>(fu + 0.5), v = static_cast<int>(fv + 0.5);

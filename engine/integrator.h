@@ -30,8 +30,21 @@ struct IntegrationOptions {
   float label_band = 0.0f; // |sdf| below this marks a voxel "visible near the surface"; 0 = truncation
 };
 
-// Origins of the leaves whose voxels the band [depth - truncation, depth + truncation] of some
-// pixel can reach, sorted; with carving also the allocated leaves between camera and band.
+// The leaves holding a voxel that the band [depth - truncation, depth + truncation] of some pixel
+// reaches (voxel centre projected onto the pixel, depth along the camera axis), sorted by origin;
+// with carving also the allocated leaves between camera and band. Conservative: never misses such
+// a leaf, and finds few others (leaves within rounding margins of the band).
+struct BandLeaves {
+  std::vector<openvdb::Coord> origins;
+  // Per leaf, its boxes of 2 x 2 x 2 voxels that may hold a band voxel: bit (bx << 4) | (by << 2)
+  // | bz for the box of voxels (2bx .. 2bx + 1, 2by .., 2bz ..), local to the leaf. All bits for
+  // leaves found only by carving.
+  std::vector<std::uint64_t> boxes;
+};
+BandLeaves find_band(const DepthFrame& frame, const MapGrids& grids,
+                     const IntegrationOptions& options);
+
+// find_band(...).origins.
 std::vector<openvdb::Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& grids,
                                               const IntegrationOptions& options);
 
@@ -48,10 +61,13 @@ struct IntegrationResult {
 // Pass 1: updates tsdf, weight, colour of every voxel of `leaves` that projects onto valid depth
 // with sdf >= -truncation (and sdf <= truncation unless carving); with labels, records each
 // visible voxel's segment and fills the contingency table. Parallel over leaves; exact integer
-// accumulation keeps the result independent of the thread count.
+// accumulation keeps the result independent of the thread count. `boxes` (one mask per leaf, as
+// BandLeaves::boxes; ignored when carving) restricts the work to the marked boxes: it must mark
+// every voxel the band reaches, and find_band's do, so the result is the same as without.
 IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& leaves,
                                   const DepthFrame& frame, const IntegrationOptions& options,
-                                  const LabelPass* labels);
+                                  const LabelPass* labels,
+                                  const std::vector<std::uint64_t>* boxes = nullptr);
 
 enum class VoteRule {
   kPaper,     // different id and W < w: id := new, W := w (eq. 1 of the paper)

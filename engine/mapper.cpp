@@ -285,14 +285,15 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   io.max_weight = o.max_weight;
   io.carve = o.carve;
   io.label_band = static_cast<float>(o.label_band);
-  const std::vector<openvdb::Coord> origins = band_leaf_origins(frame, m.grids, io);
+  const BandLeaves band = find_band(frame, m.grids, io);
   std::vector<openvdb::Coord> created;
-  const std::vector<LeafSet> leaves = m.grids.touch_leaves(origins, &created);
+  const std::vector<LeafSet> leaves = m.grids.touch_leaves(band.origins, &created);
   stats.band_leaves = leaves.size();
   stats.band_ms = ms_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  IntegrationResult pass1 = integrate_depth(m.grids, leaves, frame, io, seg ? &labels : nullptr);
+  IntegrationResult pass1 =
+      integrate_depth(m.grids, leaves, frame, io, seg ? &labels : nullptr, &band.boxes);
   stats.integrate_ms = ms_since(t0);
   if (!seg) {
     stats.band_leaves -= m.grids.prune_unobserved(created);
