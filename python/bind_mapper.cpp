@@ -74,6 +74,22 @@ py::dict stats_dict(const FrameStats& s, int frame, const std::vector<std::strin
   return d;
 }
 
+// Integrates `in` (an RGB-D or a point frame) without the GIL, numbered `frame` or next.
+template <typename Input>
+py::dict integrate_frame(MapperHandle& self, Input& in, std::optional<int> frame,
+                         const std::vector<std::string>& warnings) {
+  FrameStats stats;
+  {
+    py::gil_scoped_release unlocked;
+    const std::lock_guard<std::mutex> guard(self.lock);
+    in.frame_number = frame.value_or(self.next_frame);
+    stats = self.mapper.integrate(in);
+    self.next_frame = in.frame_number + 1;
+  }
+  self.stats.push_back(stats_dict(stats, in.frame_number, warnings));
+  return self.stats.back();
+}
+
 // A mapper continues numbering after the last frame its instances saw.
 std::unique_ptr<MapperHandle> handle_of(Mapper mapper) {
   auto handle = std::make_unique<MapperHandle>(std::move(mapper));
@@ -181,16 +197,7 @@ void bind_mapper(py::module_& m) {
             } else if (!segments.is_none()) {
               throw py::value_error("segments given without a segmentation id image");
             }
-            FrameStats stats;
-            {
-              py::gil_scoped_release unlocked;
-              const std::lock_guard<std::mutex> guard(self.lock);
-              in.frame_number = frame.value_or(self.next_frame);
-              stats = self.mapper.integrate(in);
-              self.next_frame = in.frame_number + 1;
-            }
-            self.stats.push_back(stats_dict(stats, in.frame_number, seg.warnings));
-            return self.stats.back();
+            return integrate_frame(self, in, frame, seg.warnings);
           },
           py::arg("depth"), py::arg("intrinsics"), py::arg("pose"), py::arg("color") = py::none(),
           py::arg("segmentation") = py::none(), py::arg("segments") = py::none(),
@@ -214,16 +221,7 @@ void bind_mapper(py::module_& m) {
             } else if (!segments.is_none()) {
               throw py::value_error("segments given without per-point segmentation ids");
             }
-            FrameStats stats;
-            {
-              py::gil_scoped_release unlocked;
-              const std::lock_guard<std::mutex> guard(self.lock);
-              in.frame_number = frame.value_or(self.next_frame);
-              stats = self.mapper.integrate(in);
-              self.next_frame = in.frame_number + 1;
-            }
-            self.stats.push_back(stats_dict(stats, in.frame_number, seg.warnings));
-            return self.stats.back();
+            return integrate_frame(self, in, frame, seg.warnings);
           },
           py::arg("points"), py::arg("pose"), py::arg("segmentation") = py::none(),
           py::arg("segments") = py::none(), py::arg("frame") = py::none(),
