@@ -1,5 +1,6 @@
 #include "io/point_sequence.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -11,10 +12,9 @@
 #include <optional>
 #include <sstream>
 
-#include <Eigen/Dense>
-
 #include "io/error.h"
 #include "io/ply.h"
+#include "io/pose.h"
 #include "io/semantic_kitti.h"
 
 namespace pvdb {
@@ -48,24 +48,6 @@ std::string read_bytes(const fs::path& path, const char* what) {
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
-// Whitespace-separated numbers of one line (strtod: "nan" and "inf" parse); nullopt at a token
-// that is not a number.
-std::optional<std::vector<double>> numbers_of_line(const std::string& line, std::string& bad) {
-  std::istringstream words(line);
-  std::vector<double> values;
-  std::string token;
-  while (words >> token) {
-    char* end = nullptr;
-    const double v = std::strtod(token.c_str(), &end);
-    if (end == token.c_str() || *end != '\0') {
-      bad = token.substr(0, 32);
-      return std::nullopt;
-    }
-    values.push_back(v);
-  }
-  return values;
-}
-
 Eigen::Matrix4d matrix_3x4(const std::vector<double>& v) {
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
   for (int r = 0; r < 3; ++r)
@@ -85,7 +67,7 @@ Eigen::Matrix4d read_kitti_tr(const fs::path& path) {
     key.erase(0, key.find_first_not_of(" \t"));
     if (key != "Tr" && key != "Tr_velo_to_cam") continue;
     std::string bad;
-    const auto v = numbers_of_line(line.substr(colon + 1), bad);
+    const auto v = numbers_in(line.substr(colon + 1), bad);
     const std::string at = "line " + std::to_string(number) + ": " + key + " ";
     if (!v) throw InputError(path.string(), at + "holds a non-number '" + bad + "'");
     if (v->size() != 12)
@@ -220,7 +202,7 @@ PointSequence PointSequence::open(const fs::path& dir, const PointSequenceOption
     std::string line;
     for (int number = 1; std::getline(in, line); ++number) {
       std::string bad;
-      const auto v = numbers_of_line(line, bad);
+      const auto v = numbers_in(line, bad);
       const std::string at = "line " + std::to_string(number) + ": ";
       if (!v) throw InputError(s.poses_file_.string(), at + "not a number: '" + bad + "'");
       if (v->empty()) continue;

@@ -13,20 +13,31 @@
 
 namespace pvdb {
 
-std::vector<double> read_numbers(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path, "cannot open file");
+std::optional<std::vector<double>> numbers_in(const std::string& text, std::string& bad) {
+  std::istringstream words(text);
   std::vector<double> values;
   std::string token;
-  while (in >> token) {
+  while (words >> token) {
     char* end = nullptr;
     const double v = std::strtod(token.c_str(), &end);
     if (end == token.c_str() || *end != '\0') {
-      throw InputError(path, "not a number: '" + token.substr(0, 32) + "'");
+      bad = token.substr(0, 32);
+      return std::nullopt;
     }
     values.push_back(v);
   }
   return values;
+}
+
+std::vector<double> read_numbers(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, "cannot open file");
+  std::ostringstream text;
+  text << in.rdbuf();
+  std::string bad;
+  std::optional<std::vector<double>> values = numbers_in(text.str(), bad);
+  if (!values) throw InputError(path, "not a number: '" + bad + "'");
+  return *values;
 }
 
 Pose pose_from_matrix(const Eigen::Matrix4d& camera_to_world) {

@@ -34,18 +34,12 @@ std::vector<std::pair<int, std::string>> content_lines(const fs::path& path) {
 
 // Whitespace-separated numbers of one line (strtod: "nan", "-inf" parse).
 std::vector<double> numbers_of(const fs::path& path, int line_number, const std::string& line) {
-  std::istringstream tokens(line);
-  std::vector<double> values;
-  std::string token;
-  while (tokens >> token) {
-    char* end = nullptr;
-    const double v = std::strtod(token.c_str(), &end);
-    if (end == token.c_str() || *end != '\0')
-      throw InputError(path.string(), "line " + std::to_string(line_number) + ": not a number: '" +
-                                          token.substr(0, 32) + "'");
-    values.push_back(v);
-  }
-  return values;
+  std::string bad;
+  std::optional<std::vector<double>> values = numbers_in(line, bad);
+  if (!values)
+    throw InputError(path.string(),
+                     "line " + std::to_string(line_number) + ": not a number: '" + bad + "'");
+  return *values;
 }
 
 InputError wrong_count(const fs::path& path, int line, std::size_t expected, std::size_t found,
