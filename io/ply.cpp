@@ -302,7 +302,9 @@ void read_body(Values& values, const PlyHeader& header, const std::string& where
           continue;
         }
         if (!values.next(p.count_type, value)) fail();
-        if (value < 0 || value != std::floor(value)) {
+        // Each entry takes at least one byte, so a length beyond the remaining data is bad.
+        if (!(value >= 0 && value <= static_cast<double>(values.remaining())) ||
+            value != std::floor(value)) {
           throw InputError(where, "bad list length in element '" + element.name + "' row " +
                                       std::to_string(row));
         }

@@ -60,6 +60,7 @@ const std::vector<Case> kPlyCases = {
      "truncated ascii data in element 'vertex' row 1 of 1000000000000000, property 'x'"},
     {"ply_repeated_vertex_element.ply", "PLY header line 7: element 'vertex' repeated"},
     {"ply_instance_out_of_range.ply", "vertex 0 has instance 1e+20, not a 32-bit integer"},
+    {"ply_huge_list_length.ply", "bad list length in element 'veace' row 1"},
 };
 const std::vector<Case> kCategoryCases = {
     {"categories_isthing_string.json", "category 1: \"isthing\" must be a boolean or an integer"},

@@ -154,6 +154,11 @@ TEST_CASE("malformed PLY files give one-line errors naming the file", "[io][ply]
                                 "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\n"
                                 "end_header\n1\n")),
              Catch::Contains("truncated ascii data in element 'vertex' row 1"));
+  // a list length the remaining data cannot hold is refused before any entry is read
+  CHECK_THAT(error_of(temp_file("long_list.ply",
+                                "ply\nformat ascii 1.0\nelement thing 1\n"
+                                "property list uchar int ids\nend_header\n9 1 2\n")),
+             Catch::Contains("bad list length in element 'thing' row 0"));
   CHECK_THAT(error_of(fs::temp_directory_path() / "pvdb_no_such_file.ply"),
              Catch::Contains("cannot open"));
   const fs::path no_xyz = temp_file("noxyz.ply",
