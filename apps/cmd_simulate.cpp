@@ -36,6 +36,10 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_flag("--no-noise", args->no_noise, "Exact depth (no sensor noise model)");
   cmd->add_option("--seg-errors", args->options.segmentation_errors,
                   "Strength of the predicted-segmentation error model (0 = exact labels)");
+  cmd->add_option("--seg-error-episodes", args->options.error_episode_frames,
+                  "Coherent error model: each object's errors persist for episodes of this many "
+                  "frames, masks may bleed (0 = errors independent per frame)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--name", args->name,
                   "Scene name of the ground-truth files (default sim_SIZE_SEED, or --scene)");
   cmd->add_option(

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <map>
 #include <numeric>
+#include <opencv2/imgproc.hpp>
 #include <set>
 
 namespace pvdb::sim {
@@ -36,10 +37,34 @@ int find(std::vector<int>& parent, int x) {
   return x;
 }
 
+enum Purpose : std::uint64_t { kEpisodeOffset = 11, kObjectEpisode = 12, kPairEpisode = 13 };
+
+// The episode of `object` at the coherence's frame; boundaries are offset per object.
+std::uint64_t episode_of(const ErrorCoherence& c, int object) {
+  const auto length = static_cast<std::uint32_t>(c.episode_frames);
+  const std::uint32_t offset = stream_seed(c.seed, kEpisodeOffset, object) % length;
+  return (static_cast<std::uint64_t>(c.frame) + offset) / length;
+}
+
+// The draws of one object during its current episode.
+Rng object_episode(const ErrorCoherence& c, int object) {
+  return Rng(stream_seed(c.seed, kObjectEpisode,
+                         (static_cast<std::uint64_t>(object) << 32) | episode_of(c, object)));
+}
+
+// The merge draw of a touching pair (a < b) during a's current episode.
+Rng pair_episode(const ErrorCoherence& c, int a, int b) {
+  return Rng(stream_seed(c.seed, kPairEpisode,
+                         (static_cast<std::uint64_t>(a) << 42) ^
+                             (static_cast<std::uint64_t>(b) << 21) ^ episode_of(c, a)));
+}
+
 }  // namespace
 
 PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>& object_category,
-                               const CategorySet& categories, double strength, Rng& rng) {
+                               const CategorySet& categories, double strength, Rng& rng,
+                               const ErrorCoherence& coherence) {
+  const bool coherent = coherence.episode_frames > 0;
   const int rows = object_map.rows, cols = object_map.cols;
   const double image_area = static_cast<double>(rows) * cols;
   const int objects = static_cast<int>(object_category.size());
@@ -48,6 +73,7 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
   std::vector<int> proto_of_object(objects, -1);
   std::vector<int> proto_category;
   std::vector<bool> proto_thing;
+  std::vector<int> proto_object;  // the object of a thing proto, -1 for stuff
   std::map<int, int> stuff_proto;
   for (int o = 0; o < objects; ++o) {
     const Category* c = categories.find(object_category[o]);
@@ -56,9 +82,11 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
       proto_of_object[o] = static_cast<int>(proto_category.size());
       proto_category.push_back(c->id);
       proto_thing.push_back(true);
+      proto_object.push_back(o);
     } else {
       auto [it, added] = stuff_proto.emplace(c->id, static_cast<int>(proto_category.size()));
-      if (added) proto_category.push_back(c->id), proto_thing.push_back(false);
+      if (added)
+        proto_category.push_back(c->id), proto_thing.push_back(false), proto_object.push_back(-1);
       proto_of_object[o] = it->second;
     }
   }
@@ -86,7 +114,10 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     }
   }
   for (const auto& [a, b] : touching) {
-    if (rng.chance(0.4 * strength)) parent[find(parent, a)] = find(parent, b);
+    const bool merge =
+        coherent ? pair_episode(coherence, proto_object[a], proto_object[b]).chance(0.4 * strength)
+                 : rng.chance(0.4 * strength);
+    if (merge) parent[find(parent, a)] = find(parent, b);
   }
 
   // Segment per pixel after merging, with areas, centroids and second moments.
@@ -110,6 +141,7 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     bool missed = false;
     int category = 0;
     bool split = false;
+    bool bleed = false;
     double cx = 0, cy = 0, ax = 0, ay = 0;
     int second = -1;  // index of the split-off half
   };
@@ -120,13 +152,16 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     d.category = proto_category[s];
     if (find(parent, s) != s || area[s] == 0) continue;
     const bool thing = proto_thing[s];
+    Rng episode = coherent && thing ? object_episode(coherence, proto_object[s]) : Rng(0);
+    Rng& draws = coherent && thing ? episode : rng;
     const double p_miss = strength * (0.05 + 0.6 * std::exp(-area[s] / (0.004 * image_area)));
-    const bool missed = rng.chance(p_miss);
-    const bool swapped = rng.chance(0.12 * strength);
-    const bool split = rng.chance(0.15 * strength);
+    const bool missed = draws.chance(p_miss);
+    const bool swapped = draws.chance(0.12 * strength);
+    const bool split = draws.chance(0.15 * strength);
     if (!thing) continue;
     d.missed = missed;
-    if (swapped) d.category = confusable(d.category, categories, rng);
+    if (swapped) d.category = confusable(d.category, categories, draws);
+    d.bleed = coherent && draws.chance(0.2 * strength);
     if (split && area[s] >= 0.01 * image_area) {
       d.split = true;
       d.cx = sx[s] / area[s], d.cy = sy[s] / area[s];
@@ -147,6 +182,27 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
       const Decision& d = decision[in[u]];
       if (d.missed) continue;
       out[u] = d.split && (u - d.cx) * d.ax + (v - d.cy) * d.ay > 0 ? d.second : in[u];
+    }
+  }
+  // Bleeding masks (coherent model): grown into void and stuff pixels, segments in index order.
+  const int bleed_radius = static_cast<int>(std::lround(1 + 3 * strength));
+  const cv::Mat kernel = cv::getStructuringElement(
+      cv::MORPH_ELLIPSE, cv::Size(2 * bleed_radius + 1, 2 * bleed_radius + 1));
+  for (int s = 0; s < protos; ++s) {
+    const Decision& d = decision[s];
+    if (!d.bleed || d.missed) continue;
+    for (const int part : {s, d.second}) {
+      if (part < 0) continue;
+      cv::Mat grown;
+      cv::dilate(label == part, grown, kernel);
+      for (int v = 0; v < rows; ++v) {
+        const std::uint8_t* g = grown.ptr<std::uint8_t>(v);
+        std::int32_t* out = label.ptr<std::int32_t>(v);
+        for (int u = 0; u < cols; ++u) {
+          const bool open = out[u] < 0 || (out[u] < protos && !proto_thing[out[u]]);
+          if (g[u] && open) out[u] = part;
+        }
+      }
     }
   }
   // Boundary jitter: sample the labels through a smooth random displacement field.

@@ -10,6 +10,14 @@
 //  - boundaries shift by a smooth random field of up to 4 s pixels;
 // and segment ids are random 24-bit numbers in every frame, as nothing links them across frames.
 // Every random draw comes from the Rng passed in, so its state fixes the output.
+//
+// With ErrorCoherence (episode_frames > 0) the same kinds of error follow a second model, closer
+// to a network that repeats its mistake on similar views: an object's miss, class, split and
+// bleed draws (and a touching pair's merge draw) hold for episodes of episode_frames consecutive
+// frames, offset per object, so an error persists for a stretch of the sequence; a miss keeps its
+// size dependence (one uniform per episode against this frame's p_miss). It adds bleeding masks:
+// per episode with p = 0.2 s an object's mask grows by 1 + 3 s pixels into void and stuff pixels.
+// Those draws come from streams of (seed, object, episode), not from the Rng passed in.
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <vector>
@@ -31,9 +39,17 @@ struct PanopticImage {
   std::vector<PanopticSegment> segments;
 };
 
+// The coherent model's episode clock (episode_frames 0: errors independent per frame).
+struct ErrorCoherence {
+  int episode_frames = 0;
+  std::uint64_t seed = 0;
+  int frame = 0;
+};
+
 // object_map: CV_32S object index per pixel, -1 none. object_category: category id of each
 // object in `categories`; objects whose category is not in the set are void.
 PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>& object_category,
-                               const CategorySet& categories, double strength, Rng& rng);
+                               const CategorySet& categories, double strength, Rng& rng,
+                               const ErrorCoherence& coherence = {});
 
 }  // namespace pvdb::sim

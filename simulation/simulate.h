@@ -28,6 +28,9 @@ struct SimulationOptions {
   int width = 640, height = 480;
   bool noise = true;                 // depth noise model (depth_noise.h); off: exact depth in mm
   double segmentation_errors = 0.5;  // strength of the segmentation error model, 0 = exact
+  // > 0: the coherent error model, each error held for episodes of this many frames (see
+  // segmentation_errors.h); 0: errors independent per frame.
+  int error_episode_frames = 0;
 };
 
 struct SimulationSummary {

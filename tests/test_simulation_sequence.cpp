@@ -236,3 +236,68 @@ TEST_CASE("bad options and unwritable output are reported as input errors", "[se
   o.frames = 0;
   CHECK_THROWS_AS(simulate(scene, o), InputError);
 }
+
+namespace {
+
+// The state of one object in a predicted frame: mostly void (missed), and else the category of
+// the segment covering most of it and whether that segment covers under 3/4 of it (split).
+std::string object_state(const PanopticImage& p, const cv::Mat& objects, int object) {
+  std::map<std::uint32_t, int> pixels;
+  int total = 0;
+  for (int v = 0; v < objects.rows; ++v)
+    for (int u = 0; u < objects.cols; ++u)
+      if (objects.at<int>(v, u) == object) ++total, ++pixels[p.ids.at<int>(v, u)];
+  std::uint32_t dominant = 0;
+  int most = -1;
+  for (const auto& [id, n] : pixels)
+    if (id != 0 && n > most) dominant = id, most = n;
+  if (pixels[0] * 2 > total || most < 0) return "missed";
+  int category = 0;
+  for (const PanopticSegment& s : p.segments)
+    if (s.id == dominant) category = s.category;
+  return std::to_string(category) + (most * 4 < total * 3 ? " split" : "");
+}
+
+}  // namespace
+
+TEST_CASE("the coherent error model holds each object's errors for an episode", "[sequence]") {
+  // A wall over a floor, two touching chairs and a table, the same view in every frame.
+  cv::Mat objects(90, 120, CV_32S, cv::Scalar(0));
+  objects.rowRange(45, 90).setTo(1);
+  objects(cv::Rect(10, 30, 30, 30)).setTo(2);
+  objects(cv::Rect(40, 30, 30, 30)).setTo(3);
+  objects(cv::Rect(75, 40, 40, 25)).setTo(4);
+  const std::vector<int> category = {1, 2, 5, 5, 7};
+  const CategorySet categories = CategorySet::scannet20();
+  const int frames = 40, episode = 10;
+  int coherent_changes = 0, independent_changes = 0;
+  long long coherent_bleed = 0, independent_bleed = 0;  // thing pixels on the wall or floor
+  std::vector<std::string> last_coherent(5), last_independent(5);
+  for (int f = 0; f < frames; ++f) {
+    Rng a(static_cast<std::uint32_t>(f)), b(static_cast<std::uint32_t>(f));
+    const PanopticImage coherent =
+        predict_panoptic(objects, category, categories, 1.5, a, {episode, 7, f});
+    const PanopticImage independent = predict_panoptic(objects, category, categories, 1.5, b);
+    for (int o = 2; o <= 4; ++o) {
+      const std::string c = object_state(coherent, objects, o);
+      const std::string i = object_state(independent, objects, o);
+      if (f > 0)
+        coherent_changes += c != last_coherent[o], independent_changes += i != last_independent[o];
+      last_coherent[o] = c, last_independent[o] = i;
+    }
+    for (const auto& [image, count] :
+         {std::pair{&coherent, &coherent_bleed}, std::pair{&independent, &independent_bleed}}) {
+      std::set<std::uint32_t> things;
+      for (const PanopticSegment& s : image->segments)
+        if (s.is_thing) things.insert(s.id);
+      for (int v = 0; v < 90; ++v)
+        for (int u = 0; u < 120; ++u)
+          if (objects.at<int>(v, u) <= 1 && things.count(image->ids.at<int>(v, u))) ++*count;
+    }
+  }
+  // Each object's state may change only where its episode ends: at most frames / episode times.
+  CHECK(coherent_changes <= 3 * frames / episode);
+  CHECK(independent_changes > 2 * coherent_changes);
+  // Bleeding masks take wall and floor pixels beyond what boundary jitter moves.
+  CHECK(coherent_bleed > 2 * independent_bleed);
+}
