@@ -10,13 +10,16 @@
 #include "io/scannet_gt.h"
 #include "simulation/procedural.h"
 #include "simulation/simulate.h"
+#include "simulation/simulate_lidar.h"
 
 namespace pvdb::apps {
 
 namespace {
 struct SimulateArgs {
   sim::SimulationOptions options;
-  std::string size = "room";
+  std::string sensor = "rgbd";
+  std::string size;  // default room (rgbd) or street (lidar)
+  sim::LidarSimulationOptions lidar;
   std::string name;
   bool no_noise = false;
   std::string mesh_gt, scene, label_map;
@@ -26,13 +29,30 @@ struct SimulateArgs {
 void add_simulate_command(CLI::App& app) {
   auto args = std::make_shared<SimulateArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "simulate", "Generate a panoptic RGB-D sequence with exact ground truth (ScanNet layout)");
+      "simulate",
+      "Generate a panoptic RGB-D sequence (ScanNet layout) or a LiDAR drive (SemanticKITTI "
+      "layout) with exact ground truth");
   cmd->add_option("--out", args->options.out, "Output directory")->required();
+  cmd->add_option("--sensor", args->sensor,
+                  "rgbd (a hand-held RGB-D camera indoors) or lidar (a 64-beam spinning LiDAR on "
+                  "a car driving procedural streets)")
+      ->check(CLI::IsMember({"rgbd", "lidar"}))
+      ->capture_default_str();
   cmd->add_option("--seed", args->options.seed, "Random seed (scene, camera path, noise, errors)");
-  cmd->add_option("--size", args->size, "Procedural scene size: room | apartment | floor");
-  cmd->add_option("--frames", args->options.frames, "Number of frames");
-  cmd->add_option("--width", args->options.width, "Image width in pixels");
-  cmd->add_option("--height", args->options.height, "Image height in pixels");
+  cmd->add_option("--size", args->size,
+                  "Procedural scene size: room | apartment | floor (rgbd, default room), "
+                  "street | town (lidar, default street)");
+  auto* frames = cmd->add_option("--frames", args->options.frames, "Number of frames (rgbd)");
+  auto* width = cmd->add_option("--width", args->options.width, "Image width in pixels (rgbd)");
+  auto* height = cmd->add_option("--height", args->options.height, "Image height in pixels (rgbd)");
+  auto* scans = cmd->add_option("--scans", args->lidar.scans,
+                                "Number of LiDAR scans, one per 0.1 s at 10 m/s (lidar; default "
+                                "0 = the whole route)");
+  auto* steps = cmd->add_option("--azimuth-steps", args->lidar.azimuth_steps,
+                                "Azimuth steps per LiDAR turn (lidar; default 2000)");
+  auto* spacing = cmd->add_option("--gt-spacing", args->lidar.gt_spacing,
+                                  "Spacing of the GT points in gt_points.ply, metres (lidar; "
+                                  "default 0.05 street, 0.10 town)");
   cmd->add_flag("--no-noise", args->no_noise, "Exact depth (no sensor noise model)");
   cmd->add_option("--seg-errors", args->options.segmentation_errors,
                   "Strength of the predicted-segmentation error model (0 = exact labels)");
@@ -44,7 +64,33 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_option("--scene", args->scene, "ScanNet scene name for --mesh-gt (e.g. scene0000_00)");
   cmd->add_option("--label-map", args->label_map,
                   "ScanNet label table (v1 or v2 TSV) for --mesh-gt");
-  cmd->callback([args]() {
+  cmd->callback([args, frames, width, height, scans, steps, spacing, cmd]() {
+    if (args->sensor == "lidar") {
+      for (const CLI::Option* rgbd_only : {frames, width, height})
+        if (rgbd_only->count() > 0)
+          throw InputError(rgbd_only->get_name(), "applies to --sensor rgbd only");
+      for (const char* rgbd_only : {"--mesh-gt", "--scene", "--label-map", "--name"})
+        if (cmd->get_option(rgbd_only)->count() > 0)
+          throw InputError(rgbd_only, "applies to --sensor rgbd only");
+      sim::LidarSimulationOptions o = args->lidar;
+      o.out = args->options.out;
+      o.seed = args->options.seed;
+      o.noise = !args->no_noise;
+      o.segmentation_errors = args->options.segmentation_errors;
+      o.size = sim::parse_street_size(args->size.empty() ? "street" : args->size);
+      const sim::LidarSimulationSummary s = sim::simulate_lidar(o);
+      std::cout << "simulated " << s.scans << " LiDAR scans (" << s.points << " points) of a "
+                << (args->size.empty() ? "street" : args->size) << " drive of " << s.driven
+                << " m (route " << s.route_length << " m; " << s.things << " things, "
+                << s.objects - s.things << " stuff classes; " << s.gt_points
+                << " GT points) in " << s.seconds << " s (ray casting " << s.raycast_seconds
+                << " s summed over scans) -> " << o.out.string() << "\n";
+      return;
+    }
+    for (const CLI::Option* lidar_only : {scans, steps, spacing})
+      if (lidar_only->count() > 0)
+        throw InputError(lidar_only->get_name(), "applies to --sensor lidar only");
+    if (args->size.empty()) args->size = "room";
     sim::SimulationOptions options = args->options;
     options.noise = !args->no_noise;
     sim::Scene scene;
