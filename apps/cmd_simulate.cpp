@@ -53,6 +53,9 @@ void add_simulate_command(CLI::App& app) {
   auto* spacing = cmd->add_option("--gt-spacing", args->lidar.gt_spacing,
                                   "Spacing of the GT points in gt_points.ply, metres (lidar; "
                                   "default 0.05 street, 0.10 town)");
+  auto* gt_range = cmd->add_option("--gt-max-range", args->lidar.gt_max_range,
+                                   "GT points are the hits within this range of the sensor "
+                                   "(lidar; default 70 m, reconstruct's KITTI default)");
   cmd->add_flag("--no-noise", args->no_noise, "Exact depth (no sensor noise model)");
   cmd->add_option("--seg-errors", args->options.segmentation_errors,
                   "Strength of the predicted-segmentation error model (0 = exact labels)");
@@ -64,7 +67,7 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_option("--scene", args->scene, "ScanNet scene name for --mesh-gt (e.g. scene0000_00)");
   cmd->add_option("--label-map", args->label_map,
                   "ScanNet label table (v1 or v2 TSV) for --mesh-gt");
-  cmd->callback([args, frames, width, height, scans, steps, spacing, cmd]() {
+  cmd->callback([args, frames, width, height, scans, steps, spacing, gt_range, cmd]() {
     if (args->sensor == "lidar") {
       for (const CLI::Option* rgbd_only : {frames, width, height})
         if (rgbd_only->count() > 0)
@@ -87,7 +90,7 @@ void add_simulate_command(CLI::App& app) {
                 << " s summed over scans) -> " << o.out.string() << "\n";
       return;
     }
-    for (const CLI::Option* lidar_only : {scans, steps, spacing})
+    for (const CLI::Option* lidar_only : {scans, steps, spacing, gt_range})
       if (lidar_only->count() > 0)
         throw InputError(lidar_only->get_name(), "applies to --sensor lidar only");
     if (args->size.empty()) args->size = "room";

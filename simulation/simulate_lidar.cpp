@@ -37,6 +37,9 @@ void validate(const LidarSimulationOptions& o) {
     throw InputError("--speed", "speed and scan period must be positive");
   if (!(o.gt_spacing >= 0) || !std::isfinite(o.gt_spacing))
     throw InputError("--gt-spacing", "must be positive (or 0 for the size's default)");
+  if (!(o.gt_max_range > o.gt_min_range) || !std::isfinite(o.gt_max_range))
+    throw InputError("--gt-max-range", "must exceed the GT minimum range (" +
+                                           std::to_string(o.gt_min_range) + " m)");
 }
 
 void make_dir(const fs::path& dir) {
@@ -132,10 +135,13 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
   summary.route_length = scene.route_length();
   const double step = o.speed * o.scan_period;
   const int available = static_cast<int>(std::floor(summary.route_length / step + 1e-9)) + 1;
-  if (o.scans > available)
-    throw InputError("--scans", std::to_string(o.scans) + " scans need " +
-                                    std::to_string((o.scans - 1) * step) + " m of route, the " +
-                                    "route is " + std::to_string(summary.route_length) + " m long");
+  if (o.scans > available) {
+    char text[160];
+    std::snprintf(text, sizeof text,
+                  "%d scans need %.1f m of route; the route is %.1f m long (at most %d scans)",
+                  o.scans, (o.scans - 1) * step, summary.route_length, available);
+    throw InputError("--scans", text);
+  }
   const int scans = o.scans > 0 ? o.scans : available;
   summary.scans = scans;
   summary.driven = (scans - 1) * step;

@@ -141,45 +141,50 @@ class Builder {
   void edge(const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::Vector2d& n,
             double yaw, double len, double short_side) {
     auto at = [&](double u, double v) -> Eigen::Vector2d { return o + u * a + v * n; };
-    // Poles (some with a sign facing the road) along the kerb.
-    for (double u = rng_.uniform(6, 20); u < len - 6; u += rng_.uniform(18, 32)) {
-      cylinder(kPoleObj, at(u, 0.5), rng_.uniform(0.07, 0.12), kKerb, kKerb + rng_.uniform(5, 8));
-      if (rng_.chance(0.4)) box(kSignObj, at(u, 0.33), yaw, 0.3, 0.02, 2.2, 2.8);
-    }
-    // People and bicycles on the sidewalk, kept apart from each other and the poles.
-    std::vector<Eigen::Vector2d> taken;
+    std::vector<Eigen::Vector2d> taken;  // trees, poles and things on the sidewalk
     auto free_at = [&](const Eigen::Vector2d& p, double r) {
       for (const Eigen::Vector2d& q : taken)
         if ((p - q).norm() < r) return false;
       return true;
     };
+    // Trees: on the terrain strip before the buildings when it is wide enough, else in pits at
+    // the back of the sidewalk with smaller crowns.
+    const double setback = rng_.uniform(2.0, 6.0);
+    const double v0 = kSidewalk + setback;
+    const bool strip = setback >= 3.0;
+    for (double u = rng_.uniform(10, 16); u < len - 10; u += rng_.uniform(9, 15)) {
+      const Eigen::Vector2d p = at(u, strip ? kSidewalk + setback / 2 : kSidewalk - 0.6);
+      const double base = strip ? 0.0 : kKerb, top = base + rng_.uniform(2.4, 3.2);
+      const double crown = strip ? std::min(setback / 2 + 0.8, rng_.uniform(1.3, 2.3))
+                                 : rng_.uniform(1.0, 1.5);
+      cylinder(kTrunkObj, p, rng_.uniform(0.12, 0.2), base, top);
+      cylinder(kVegObj, p, crown, top - 0.3, top + rng_.uniform(2.5, 4.5));
+      taken.push_back(p);
+    }
+    // Poles (some with a sign facing the road) along the kerb.
+    for (double u = rng_.uniform(6, 20); u < len - 6; u += rng_.uniform(18, 32)) {
+      const Eigen::Vector2d p = at(u, 0.5);
+      cylinder(kPoleObj, p, rng_.uniform(0.07, 0.12), kKerb, kKerb + rng_.uniform(5, 8));
+      if (rng_.chance(0.4)) box(kSignObj, at(u, 0.33), yaw, 0.3, 0.02, 2.2, 2.8);
+      taken.push_back(p);
+    }
+    // People and bicycles on the sidewalk, kept apart from each other, trees and poles.
     for (double u = rng_.uniform(4, 12); u < len - 4; u += rng_.uniform(6, 16)) {
       if (rng_.chance(0.5)) {
-        const Eigen::Vector2d p = at(u, rng_.uniform(1.0, 2.3));
-        if (free_at(p, 1.2) && std::fmod(u, 25.0) > 1.0) {
+        const Eigen::Vector2d p = at(u, rng_.uniform(1.0, 2.0));
+        if (free_at(p, 1.2)) {
           person(p, kKerb);
           taken.push_back(p);
         }
       } else if (rng_.chance(0.35)) {
-        const Eigen::Vector2d p = at(u, 2.6);
+        const Eigen::Vector2d p = at(u, 1.9);
         if (free_at(p, 2.0)) {
           bicycle(p, yaw, kKerb);
           taken.push_back(p);
         }
       }
     }
-    // A terrain strip with trees, then buildings with fences or hedges in the gaps.
-    const double setback = rng_.uniform(2.0, 6.0);
-    const double v0 = kSidewalk + setback;
-    if (setback >= 3.0) {
-      for (double u = rng_.uniform(10, 16); u < len - 10; u += rng_.uniform(9, 15)) {
-        const Eigen::Vector2d p = at(u, kSidewalk + setback / 2);
-        const double top = rng_.uniform(2.4, 3.2);
-        cylinder(kTrunkObj, p, rng_.uniform(0.12, 0.2), 0, top);
-        cylinder(kVegObj, p, std::min(setback / 2 + 0.8, rng_.uniform(1.3, 2.3)), top - 0.3,
-                 top + rng_.uniform(2.5, 4.5));
-      }
-    }
+    // Buildings, with fences or hedges in the gaps.
     const double margin = kSidewalk + 6.0;
     const double max_depth = std::max(4.0, short_side / 2 - v0 - 1.0);
     for (double u = margin; u < len - margin - 6;) {

@@ -1,0 +1,85 @@
+// `panopticvdb simulate --sensor lidar` end to end: a simulated street drive reconstructed from
+// its exact per-point labels scores PQ >= 80 on its own GT points (measured 87.3), the
+// predicted-style labels reconstruct too, and LiDAR-only / RGB-D-only options are one-line errors.
+#include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
+
+#include "fixtures.h"
+
+namespace fs = std::filesystem;
+using namespace pvdb::testing;
+using nlohmann::json;
+
+namespace {
+
+// 40 scans (40 m of the street) at 1000 azimuth steps; GT within 30 m of the sensor, where
+// the scans sample even 4 cm thin signs and fences densely enough to mesh at 10 cm voxels.
+const fs::path& street() {
+  static const fs::path dir = [] {
+    const fs::path d = fresh_dir("cli_lidar_street");
+    const CommandResult r = cli("simulate --sensor lidar --size street --scans 40 "
+                                "--azimuth-steps 1000 --gt-max-range 30 --seg-errors 0.5 "
+                                "--out " + q(d / "seq"),
+                                d / "log");
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    return d / "seq";
+  }();
+  return dir;
+}
+
+json reconstruct_and_evaluate(const fs::path& seq, const fs::path& out,
+                              const std::string& extra) {
+  const CommandResult r = cli("reconstruct --sequence " + q(seq) + " --out " + q(out) +
+                                  " --voxel-size 0.1 --truncation 0.3 --segmentation points "
+                                  "--threads 2 " + extra,
+                              out / "log");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const CommandResult e = cli("evaluate --gt-points " + q(street() / "gt_points.ply") +
+                                  " --prediction " + q(out / "mesh.ply") + " --json " +
+                                  q(out / "evaluation.json"),
+                              out / "log_eval");
+  INFO(e.err);
+  REQUIRE(e.exit_code == 0);
+  return read_json(out / "evaluation.json");
+}
+
+}  // namespace
+
+TEST_CASE("simulate lidar: the street reconstructed from exact labels scores PQ >= 80") {
+  const fs::path out = fresh_dir("cli_lidar_exact");
+  const json report = reconstruct_and_evaluate(street(), out, "");
+  const json frames = read_json(out / "report.json")["frames"];
+  CHECK(frames["integrated"] == 40);
+  INFO(report.dump(1));
+  CHECK(report["all"]["PQ"].get<double>() >= 80.0);
+  CHECK(report["things"]["PQ"].get<double>() >= 80.0);
+  CHECK(report["stuff"]["PQ"].get<double>() >= 80.0);
+  // Cars, people, road, sidewalk, buildings, ...: 13 of the 19 classes are present.
+  CHECK(report["all"]["classes"] == 13);
+}
+
+TEST_CASE("simulate lidar: the predicted-style labels are a sequence reconstruct reads") {
+  const fs::path out = fresh_dir("cli_lidar_predicted");
+  const json report = reconstruct_and_evaluate(street() / "predicted", out, "--association lap");
+  INFO(report.dump(1));
+  CHECK(report["all"]["PQ"].get<double>() >= 70.0);
+  CHECK(report["all"]["PQ"].get<double>() <= 95.0);
+}
+
+TEST_CASE("simulate: options of the other sensor are one-line errors") {
+  const fs::path d = fresh_dir("cli_lidar_errors");
+  CommandResult r = cli("simulate --sensor lidar --frames 5 --out " + q(d / "a"), d / "1");
+  CHECK(r.exit_code != 0);
+  CHECK(r.err == "error: --frames: applies to --sensor rgbd only\n");
+  r = cli("simulate --sensor lidar --size room --out " + q(d / "b"), d / "2");
+  CHECK(r.err == "error: --size: unknown LiDAR scene size 'room' (expected street or town)\n");
+  r = cli("simulate --scans 3 --out " + q(d / "c"), d / "3");
+  CHECK(r.err == "error: --scans: applies to --sensor lidar only\n");
+  r = cli("simulate --sensor lidar --scans 300 --out " + q(d / "d"), d / "4");
+  CHECK(r.err ==
+        "error: --scans: 300 scans need 299.0 m of route; the route is 190.0 m long (at most 191 "
+        "scans)\n");
+  CHECK(!fs::exists(d / "d"));
+}
