@@ -85,8 +85,8 @@ void add_simulate_command(CLI::App& app) {
       std::cout << "simulated " << s.scans << " LiDAR scans (" << s.points << " points) of a "
                 << (args->size.empty() ? "street" : args->size) << " drive of " << s.driven
                 << " m (route " << s.route_length << " m; " << s.things << " things, "
-                << s.objects - s.things << " stuff classes; " << s.gt_points
-                << " GT points) in " << s.seconds << " s (ray casting " << s.raycast_seconds
+                << s.objects - s.things << " stuff classes; " << s.gt_points << " GT points) in "
+                << s.seconds << " s (ray casting " << s.raycast_seconds
                 << " s summed over scans) -> " << o.out.string() << "\n";
       return;
     }

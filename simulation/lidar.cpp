@@ -21,7 +21,8 @@ double hit_box(const StreetPrimitive& b, const Eigen::Vector3d& o, const Eigen::
   const double lo[3] = {c * px + s * py, -s * px + c * py, o.z()};
   const double ld[3] = {c * d.x() + s * d.y(), -s * d.x() + c * d.y(), d.z()};
   const double min[3] = {-b.hx, -b.hy, b.z0}, max[3] = {b.hx, b.hy, b.z1};
-  double t0 = -std::numeric_limits<double>::infinity(), t1 = std::numeric_limits<double>::infinity();
+  double t0 = -std::numeric_limits<double>::infinity(),
+         t1 = std::numeric_limits<double>::infinity();
   for (int a = 0; a < 3; ++a) {
     if (std::abs(ld[a]) < 1e-15) {
       if (lo[a] < min[a] || lo[a] > max[a]) return std::numeric_limits<double>::infinity();
@@ -67,22 +68,36 @@ std::uint64_t mix(std::uint64_t z) {
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
   return z ^ (z >> 31);
 }
-double unit(std::uint64_t bits) { return static_cast<double>(bits >> 11) * (1.0 / 9007199254740992.0); }
+double unit(std::uint64_t bits) {
+  return static_cast<double>(bits >> 11) * (1.0 / 9007199254740992.0);
+}
 
 float base_reflectance(int semantic) {
   switch (semantic) {
-    case kitti::kRoad: return 0.22f;
-    case kitti::kSidewalk: return 0.30f;
-    case kitti::kTerrain: return 0.38f;
-    case kitti::kBuilding: return 0.32f;
-    case kitti::kVegetation: return 0.45f;
-    case kitti::kTrunk: return 0.35f;
-    case kitti::kPole: return 0.50f;
-    case kitti::kTrafficSign: return 0.90f;
-    case kitti::kFence: return 0.40f;
-    case kitti::kCar: return 0.55f;
-    case kitti::kTruck: return 0.50f;
-    default: return 0.30f;
+    case kitti::kRoad:
+      return 0.22f;
+    case kitti::kSidewalk:
+      return 0.30f;
+    case kitti::kTerrain:
+      return 0.38f;
+    case kitti::kBuilding:
+      return 0.32f;
+    case kitti::kVegetation:
+      return 0.45f;
+    case kitti::kTrunk:
+      return 0.35f;
+    case kitti::kPole:
+      return 0.50f;
+    case kitti::kTrafficSign:
+      return 0.90f;
+    case kitti::kFence:
+      return 0.40f;
+    case kitti::kCar:
+      return 0.55f;
+    case kitti::kTruck:
+      return 0.50f;
+    default:
+      return 0.30f;
   }
 }
 
@@ -91,7 +106,8 @@ float base_reflectance(int semantic) {
 StreetRaycaster::StreetRaycaster(const StreetScene& scene, double cell)
     : scene_(scene), cell_(cell) {
   Eigen::AlignedBox2d bounds = scene.bounds;
-  if (bounds.isEmpty()) bounds = Eigen::AlignedBox2d(Eigen::Vector2d(-1, -1), Eigen::Vector2d(1, 1));
+  if (bounds.isEmpty())
+    bounds = Eigen::AlignedBox2d(Eigen::Vector2d(-1, -1), Eigen::Vector2d(1, 1));
   lo_ = bounds.min() - Eigen::Vector2d(cell, cell);
   nx_ = static_cast<int>(std::ceil((bounds.max().x() + cell - lo_.x()) / cell));
   ny_ = static_cast<int>(std::ceil((bounds.max().y() + cell - lo_.y()) / cell));
@@ -125,8 +141,7 @@ StreetRaycaster::StreetRaycaster(const StreetScene& scene, double cell)
   };
   fill([&](std::size_t i) { return scene.primitives[i].footprint(); }, scene.primitives.size(),
        first_, items_);
-  fill([&](std::size_t i) { return scene.roads[i]; }, scene.roads.size(), road_first_,
-       road_items_);
+  fill([&](std::size_t i) { return scene.roads[i]; }, scene.roads.size(), road_first_, road_items_);
 }
 
 int StreetRaycaster::ground_object(const Eigen::Vector2d& p) const {
@@ -166,7 +181,8 @@ RayHit StreetRaycaster::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
         const StreetPrimitive& p = scene_.primitives[i];
         const double t = p.kind == StreetPrimitive::kBox ? hit_box(p, o, d) : hit_cylinder(p, o, d);
         // Ties (coincident faces) go to the lower primitive index, whatever the cell order.
-        if (t < best || (t == best && best_primitive >= 0 && static_cast<int>(i) < best_primitive)) {
+        if (t < best ||
+            (t == best && best_primitive >= 0 && static_cast<int>(i) < best_primitive)) {
           best = t, best_primitive = static_cast<int>(i), ground = false;
         }
       }

@@ -33,7 +33,7 @@ class StreetRaycaster {
   double cell_;
   Eigen::Vector2d lo_;
   int nx_ = 0, ny_ = 0;
-  std::vector<std::uint32_t> first_, items_;  // per cell: primitive indices
+  std::vector<std::uint32_t> first_, items_;            // per cell: primitive indices
   std::vector<std::uint32_t> road_first_, road_items_;  // per cell: road rectangles
   int ground_object(const Eigen::Vector2d& p) const;
 };
@@ -50,9 +50,9 @@ struct LidarModel {
 };
 
 struct LidarPoint {
-  Eigen::Vector3f sensor;   // measured point in the sensor frame (with noise)
-  Eigen::Vector3d exact;    // the true hit in the world frame
-  float reflectance = 0;    // 0..1
+  Eigen::Vector3f sensor;  // measured point in the sensor frame (with noise)
+  Eigen::Vector3d exact;   // the true hit in the world frame
+  float reflectance = 0;   // 0..1
   int object = -1;
 };
 

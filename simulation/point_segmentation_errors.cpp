@@ -15,27 +15,43 @@ namespace {
 
 int confusable_thing(int c) {
   switch (c) {
-    case kitti::kCar: return kitti::kTruck;
-    case kitti::kTruck: return kitti::kCar;
-    case kitti::kBicycle: return kitti::kMotorcycle;
-    case kitti::kMotorcycle: return kitti::kBicycle;
-    case kitti::kPerson: return kitti::kBicyclist;
-    case kitti::kBicyclist: return kitti::kPerson;
-    default: return c;
+    case kitti::kCar:
+      return kitti::kTruck;
+    case kitti::kTruck:
+      return kitti::kCar;
+    case kitti::kBicycle:
+      return kitti::kMotorcycle;
+    case kitti::kMotorcycle:
+      return kitti::kBicycle;
+    case kitti::kPerson:
+      return kitti::kBicyclist;
+    case kitti::kBicyclist:
+      return kitti::kPerson;
+    default:
+      return c;
   }
 }
 
 int confusable_stuff(int c) {
   switch (c) {
-    case kitti::kRoad: return kitti::kSidewalk;
-    case kitti::kSidewalk: return kitti::kRoad;
-    case kitti::kTerrain: return kitti::kVegetation;
-    case kitti::kVegetation: return kitti::kTerrain;
-    case kitti::kBuilding: return kitti::kFence;
-    case kitti::kFence: return kitti::kBuilding;
-    case kitti::kPole: return kitti::kTrunk;
-    case kitti::kTrunk: return kitti::kPole;
-    default: return c;
+    case kitti::kRoad:
+      return kitti::kSidewalk;
+    case kitti::kSidewalk:
+      return kitti::kRoad;
+    case kitti::kTerrain:
+      return kitti::kVegetation;
+    case kitti::kVegetation:
+      return kitti::kTerrain;
+    case kitti::kBuilding:
+      return kitti::kFence;
+    case kitti::kFence:
+      return kitti::kBuilding;
+    case kitti::kPole:
+      return kitti::kTrunk;
+    case kitti::kTrunk:
+      return kitti::kPole;
+    default:
+      return c;
   }
 }
 

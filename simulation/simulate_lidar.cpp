@@ -38,8 +38,8 @@ void validate(const LidarSimulationOptions& o) {
   if (!(o.gt_spacing >= 0) || !std::isfinite(o.gt_spacing))
     throw InputError("--gt-spacing", "must be positive (or 0 for the size's default)");
   if (!(o.gt_max_range > o.gt_min_range) || !std::isfinite(o.gt_max_range))
-    throw InputError("--gt-max-range", "must exceed the GT minimum range (" +
-                                           std::to_string(o.gt_min_range) + " m)");
+    throw InputError("--gt-max-range",
+                     "must exceed the GT minimum range (" + std::to_string(o.gt_min_range) + " m)");
 }
 
 void make_dir(const fs::path& dir) {
@@ -198,53 +198,54 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
   std::vector<double> batch_seconds(batch);
   for (int first = 0; first < scans; first += batch) {
     const int last = std::min(scans, first + batch);
-    tbb::parallel_for(tbb::blocked_range<int>(first, last, 1), [&](const tbb::blocked_range<int>& r) {
-      for (int n = r.begin(); n != r.end(); ++n) {
-        const auto t0 = std::chrono::steady_clock::now();
-        const std::vector<LidarPoint> points =
-            lidar_scan(caster, scene, model, poses[n], o.seed, n);
-        batch_seconds[n - first] =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::string bin(points.size() * 16, '\0'), labels(points.size() * 4, '\0');
-        std::vector<Eigen::Vector3f> sensor(points.size());
-        std::vector<int> semantic(points.size()), object(points.size());
-        for (std::size_t i = 0; i < points.size(); ++i) {
-          const LidarPoint& p = points[i];
-          const float xyzr[4] = {p.sensor.x(), p.sensor.y(), p.sensor.z(), p.reflectance};
-          std::memcpy(&bin[16 * i], xyzr, 16);
-          const StreetObject& obj = scene.objects[p.object];
-          const std::uint32_t label =
-              static_cast<std::uint32_t>(obj.semantic) | static_cast<std::uint32_t>(obj.instance) << 16;
-          std::memcpy(&labels[4 * i], &label, 4);
-          sensor[i] = p.sensor, semantic[i] = obj.semantic, object[i] = obj.instance;
-        }
-        Rng rng(stream_seed(o.seed, kPredicted, static_cast<std::uint64_t>(n)));
-        const std::vector<std::uint32_t> predicted =
-            predict_point_labels(sensor, semantic, object, o.segmentation_errors, rng);
-        char name[32];
-        std::snprintf(name, sizeof name, "%06d", n);
-        write_text_atomically(o.out / "velodyne" / (std::string(name) + ".bin"), bin);
-        write_text_atomically(o.out / "labels" / (std::string(name) + ".label"), labels);
-        write_text_atomically(o.out / "predicted" / "labels" / (std::string(name) + ".label"),
-                              bytes_of(predicted.data(), 4 * predicted.size()));
-        // GT candidates: exact hits within the range limits, first per cell of this scan.
-        std::vector<GtPoint>& cand = batch_gt[n - first];
-        cand.clear();
-        std::unordered_map<std::uint64_t, char> seen;
-        const Eigen::Vector3d origin = poses[n].topRightCorner<3, 1>();
-        for (const LidarPoint& p : points) {
-          const double range = (p.exact - origin).norm();
-          if (range < o.gt_min_range || range > o.gt_max_range) continue;
-          const Eigen::Vector3d q = (world_inv * p.exact.homogeneous()).head<3>();
-          const std::uint64_t key = cell_key(q, o.gt_spacing);
-          if (!seen.emplace(key, 1).second) continue;
-          const StreetObject& obj = scene.objects[p.object];
-          const int train = semantic_kitti_train_id(static_cast<std::uint32_t>(obj.semantic));
-          cand.push_back({key, q.cast<float>(), std::max(0, train), obj.instance});
-        }
-        batch_points[n - first] = points.size();
-      }
-    });
+    tbb::parallel_for(
+        tbb::blocked_range<int>(first, last, 1), [&](const tbb::blocked_range<int>& r) {
+          for (int n = r.begin(); n != r.end(); ++n) {
+            const auto t0 = std::chrono::steady_clock::now();
+            const std::vector<LidarPoint> points =
+                lidar_scan(caster, scene, model, poses[n], o.seed, n);
+            batch_seconds[n - first] =
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            std::string bin(points.size() * 16, '\0'), labels(points.size() * 4, '\0');
+            std::vector<Eigen::Vector3f> sensor(points.size());
+            std::vector<int> semantic(points.size()), object(points.size());
+            for (std::size_t i = 0; i < points.size(); ++i) {
+              const LidarPoint& p = points[i];
+              const float xyzr[4] = {p.sensor.x(), p.sensor.y(), p.sensor.z(), p.reflectance};
+              std::memcpy(&bin[16 * i], xyzr, 16);
+              const StreetObject& obj = scene.objects[p.object];
+              const std::uint32_t label = static_cast<std::uint32_t>(obj.semantic) |
+                                          static_cast<std::uint32_t>(obj.instance) << 16;
+              std::memcpy(&labels[4 * i], &label, 4);
+              sensor[i] = p.sensor, semantic[i] = obj.semantic, object[i] = obj.instance;
+            }
+            Rng rng(stream_seed(o.seed, kPredicted, static_cast<std::uint64_t>(n)));
+            const std::vector<std::uint32_t> predicted =
+                predict_point_labels(sensor, semantic, object, o.segmentation_errors, rng);
+            char name[32];
+            std::snprintf(name, sizeof name, "%06d", n);
+            write_text_atomically(o.out / "velodyne" / (std::string(name) + ".bin"), bin);
+            write_text_atomically(o.out / "labels" / (std::string(name) + ".label"), labels);
+            write_text_atomically(o.out / "predicted" / "labels" / (std::string(name) + ".label"),
+                                  bytes_of(predicted.data(), 4 * predicted.size()));
+            // GT candidates: exact hits within the range limits, first per cell of this scan.
+            std::vector<GtPoint>& cand = batch_gt[n - first];
+            cand.clear();
+            std::unordered_map<std::uint64_t, char> seen;
+            const Eigen::Vector3d origin = poses[n].topRightCorner<3, 1>();
+            for (const LidarPoint& p : points) {
+              const double range = (p.exact - origin).norm();
+              if (range < o.gt_min_range || range > o.gt_max_range) continue;
+              const Eigen::Vector3d q = (world_inv * p.exact.homogeneous()).head<3>();
+              const std::uint64_t key = cell_key(q, o.gt_spacing);
+              if (!seen.emplace(key, 1).second) continue;
+              const StreetObject& obj = scene.objects[p.object];
+              const int train = semantic_kitti_train_id(static_cast<std::uint32_t>(obj.semantic));
+              cand.push_back({key, q.cast<float>(), std::max(0, train), obj.instance});
+            }
+            batch_points[n - first] = points.size();
+          }
+        });
     for (int n = first; n < last; ++n) {
       summary.points += batch_points[n - first];
       raycast += batch_seconds[n - first];
@@ -261,18 +262,22 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
     // SemanticKITTI-like colours: things warm, ground grey, structures brown, plants green.
     const std::uint8_t shade = static_cast<std::uint8_t>(60 + (g.instance * 53) % 180);
     std::array<std::uint8_t, 3> c{128, 128, 128};
-    if (g.instance > 0) c = {255, shade, 40};
-    else if (g.label == 13 || g.label == 14) c = {160, 110, 60};
-    else if (g.label == 15 || g.label == 17) c = {60, 170, 60};
-    else if (g.label == 18 || g.label == 19 || g.label == 16) c = {230, 230, 80};
-    else if (g.label == 11) c = {200, 120, 200};
+    if (g.instance > 0)
+      c = {255, shade, 40};
+    else if (g.label == 13 || g.label == 14)
+      c = {160, 110, 60};
+    else if (g.label == 15 || g.label == 17)
+      c = {60, 170, 60};
+    else if (g.label == 18 || g.label == 19 || g.label == 16)
+      c = {230, 230, 80};
+    else if (g.label == 11)
+      c = {200, 120, 200};
     mesh.colors.push_back(c);
   }
   write_ply(o.out / "gt_points.ply", mesh);
   summary.gt_points = gt.size();
   summary.raycast_seconds = raycast;
-  summary.seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }
 

@@ -34,8 +34,8 @@ struct LidarSimulationOptions {
   int azimuth_steps = 2000;
   bool noise = true;  // range noise and dropouts; off: exact ranges, every return
   double segmentation_errors = 0.5;
-  double speed = 10.0, scan_period = 0.1;  // m/s, s
-  double gt_spacing = 0;                   // metres; 0: 0.05 for street, 0.10 for town
+  double speed = 10.0, scan_period = 0.1;          // m/s, s
+  double gt_spacing = 0;                           // metres; 0: 0.05 for street, 0.10 for town
   double gt_min_range = 2.0, gt_max_range = 70.0;  // reconstruct's KITTI defaults
 };
 

@@ -60,15 +60,25 @@ void StreetScene::route_at(double s, Eigen::Vector2d& position, double& heading)
 
 namespace {
 
-enum StuffObject { kRoadObj, kTerrainObj, kSidewalkObj, kBuildingObj, kFenceObj, kVegObj, kTrunkObj,
-                   kPoleObj, kSignObj, kStuffCount };
+enum StuffObject {
+  kRoadObj,
+  kTerrainObj,
+  kSidewalkObj,
+  kBuildingObj,
+  kFenceObj,
+  kVegObj,
+  kTrunkObj,
+  kPoleObj,
+  kSignObj,
+  kStuffCount
+};
 
 class Builder {
  public:
   Builder(StreetScene& scene, std::uint64_t seed) : s_(scene), rng_(stream_seed(seed, 101)) {
-    const int stuff[kStuffCount] = {kitti::kRoad,       kitti::kTerrain, kitti::kSidewalk,
-                                    kitti::kBuilding,   kitti::kFence,   kitti::kVegetation,
-                                    kitti::kTrunk,      kitti::kPole,    kitti::kTrafficSign};
+    const int stuff[kStuffCount] = {kitti::kRoad,     kitti::kTerrain, kitti::kSidewalk,
+                                    kitti::kBuilding, kitti::kFence,   kitti::kVegetation,
+                                    kitti::kTrunk,    kitti::kPole,    kitti::kTrafficSign};
     for (int c : stuff) s_.objects.push_back({c, 0});
   }
 
@@ -103,7 +113,7 @@ class Builder {
   void truck(const Eigen::Vector2d& c, double yaw) {
     const int o = thing(kitti::kTruck);
     const Eigen::Vector2d ax(std::cos(yaw), std::sin(yaw));
-    box(o, c + 3.0 * ax, yaw, 1.0, 1.2, 0.4, 2.9);             // cab
+    box(o, c + 3.0 * ax, yaw, 1.0, 1.2, 0.4, 2.9);                      // cab
     box(o, c - 1.0 * ax, yaw, 3.0, 1.25, 0.6, rng_.uniform(3.2, 3.8));  // cargo box
   }
   void person(const Eigen::Vector2d& c, double z) {
@@ -114,8 +124,8 @@ class Builder {
   }
   void bicycle(const Eigen::Vector2d& c, double yaw, double z) {
     const int o = thing(kitti::kBicycle);
-    box(o, c, yaw, 0.85, 0.05, z, z + 0.7);                   // wheels and frame
-    box(o, c, yaw, 0.45, 0.25, z + 0.85, z + 1.05);           // saddle and handlebar
+    box(o, c, yaw, 0.85, 0.05, z, z + 0.7);          // wheels and frame
+    box(o, c, yaw, 0.45, 0.25, z + 0.85, z + 1.05);  // saddle and handlebar
   }
 
   // Sidewalk, street furniture, trees and buildings of one rectangular block.
@@ -155,8 +165,8 @@ class Builder {
     for (double u = rng_.uniform(10, 16); u < len - 10; u += rng_.uniform(9, 15)) {
       const Eigen::Vector2d p = at(u, strip ? kSidewalk + setback / 2 : kSidewalk - 0.6);
       const double base = strip ? 0.0 : kKerb, top = base + rng_.uniform(2.4, 3.2);
-      const double crown = strip ? std::min(setback / 2 + 0.8, rng_.uniform(1.3, 2.3))
-                                 : rng_.uniform(1.0, 1.5);
+      const double crown =
+          strip ? std::min(setback / 2 + 0.8, rng_.uniform(1.3, 2.3)) : rng_.uniform(1.0, 1.5);
       cylinder(kTrunkObj, p, rng_.uniform(0.12, 0.2), base, top);
       cylinder(kVegObj, p, crown, top - 0.3, top + rng_.uniform(2.5, 4.5));
       taken.push_back(p);
@@ -259,7 +269,8 @@ void add_route(StreetScene& s, const std::vector<Eigen::Vector2d>& waypoints, do
     if (i + 2 < waypoints.size()) {
       const Eigen::Vector2d d2 = waypoints[i + 2] - waypoints[i + 1];
       const double turn = std::remainder(std::atan2(d2.y(), d2.x()) - heading, 2 * kPi);
-      s.route.push_back({at, heading, radius * std::abs(turn), turn > 0 ? 1 / radius : -1 / radius});
+      s.route.push_back(
+          {at, heading, radius * std::abs(turn), turn > 0 ? 1 / radius : -1 / radius});
       at = waypoints[i + 1] + radius * d2.normalized();
     }
   }
@@ -283,8 +294,10 @@ StreetScene generate_street(std::uint64_t seed, StreetSize size) {
     const int blocks = 3;
     const double pitch = 90, span = blocks * pitch, outer = 45;
     for (int k = 0; k <= blocks; ++k) {
-      s.roads.push_back({Eigen::Vector2d(-w, k * pitch - w), Eigen::Vector2d(span + w, k * pitch + w)});
-      s.roads.push_back({Eigen::Vector2d(k * pitch - w, -w), Eigen::Vector2d(k * pitch + w, span + w)});
+      s.roads.push_back(
+          {Eigen::Vector2d(-w, k * pitch - w), Eigen::Vector2d(span + w, k * pitch + w)});
+      s.roads.push_back(
+          {Eigen::Vector2d(k * pitch - w, -w), Eigen::Vector2d(k * pitch + w, span + w)});
     }
     // Blocks inside the grid and a ring of blocks around it (the far side of the outer roads).
     for (int i = -1; i <= blocks; ++i)

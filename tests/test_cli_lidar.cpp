@@ -17,10 +17,12 @@ namespace {
 const fs::path& street() {
   static const fs::path dir = [] {
     const fs::path d = fresh_dir("cli_lidar_street");
-    const CommandResult r = cli("simulate --sensor lidar --size street --scans 40 "
-                                "--azimuth-steps 1000 --gt-max-range 30 --seg-errors 0.5 "
-                                "--out " + q(d / "seq"),
-                                d / "log");
+    const CommandResult r =
+        cli("simulate --sensor lidar --size street --scans 40 "
+            "--azimuth-steps 1000 --gt-max-range 30 --seg-errors 0.5 "
+            "--out " +
+                q(d / "seq"),
+            d / "log");
     INFO(r.err);
     REQUIRE(r.exit_code == 0);
     return d / "seq";
@@ -28,18 +30,18 @@ const fs::path& street() {
   return dir;
 }
 
-json reconstruct_and_evaluate(const fs::path& seq, const fs::path& out,
-                              const std::string& extra) {
+json reconstruct_and_evaluate(const fs::path& seq, const fs::path& out, const std::string& extra) {
   const CommandResult r = cli("reconstruct --sequence " + q(seq) + " --out " + q(out) +
                                   " --voxel-size 0.1 --truncation 0.3 --segmentation points "
-                                  "--threads 2 " + extra,
+                                  "--threads 2 " +
+                                  extra,
                               out / "log");
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
-  const CommandResult e = cli("evaluate --gt-points " + q(street() / "gt_points.ply") +
-                                  " --prediction " + q(out / "mesh.ply") + " --json " +
-                                  q(out / "evaluation.json"),
-                              out / "log_eval");
+  const CommandResult e =
+      cli("evaluate --gt-points " + q(street() / "gt_points.ply") + " --prediction " +
+              q(out / "mesh.ply") + " --json " + q(out / "evaluation.json"),
+          out / "log_eval");
   INFO(e.err);
   REQUIRE(e.exit_code == 0);
   return read_json(out / "evaluation.json");

@@ -49,8 +49,11 @@ constexpr double kDeg = 3.14159265358979323846 / 180.0;
 // A road along x, a box ahead, a yawed box to the left, a pole behind.
 StreetScene hand_scene() {
   StreetScene s;
-  s.objects = {{kitti::kRoad, 0}, {kitti::kTerrain, 0}, {kitti::kBuilding, 0},
-               {kitti::kCar, 1},  {kitti::kPole, 0}};
+  s.objects = {{kitti::kRoad, 0},
+               {kitti::kTerrain, 0},
+               {kitti::kBuilding, 0},
+               {kitti::kCar, 1},
+               {kitti::kPole, 0}};
   StreetPrimitive wall;  // x in [10, 12], y in [-1, 1], z in [0, 3]
   wall.cx = 11, wall.cy = 0, wall.hx = 1, wall.hy = 1, wall.z0 = 0, wall.z1 = 3, wall.object = 2;
   StreetPrimitive car = wall;  // a 2 x 2 m box at (0, 20) turned by 45 degrees: corner first
@@ -83,7 +86,8 @@ LidarSimulationOptions small_street(const fs::path& out) {
 
 }  // namespace
 
-TEST_CASE("lidar: rays hit box faces, a yawed corner, a cylinder and the ground at the analytic range") {
+TEST_CASE(
+    "lidar: rays hit box faces, a yawed corner, a cylinder and the ground at the analytic range") {
   const StreetScene scene = hand_scene();
   const StreetRaycaster caster(scene, 4.0);
   const Eigen::Vector3d origin(0, 0, 1.73);
@@ -153,7 +157,8 @@ TEST_CASE("lidar: the HDL-64E table and a noise-free scan put returns where the 
   const std::vector<LidarPoint> scan = lidar_scan(caster, scene, noisy, pose, 1, 0);
   double sum = 0, sum2 = 0;
   for (const LidarPoint& p : scan) {
-    const double e = p.sensor.cast<double>().norm() - (p.exact - pose.topRightCorner<3, 1>()).norm();
+    const double e =
+        p.sensor.cast<double>().norm() - (p.exact - pose.topRightCorner<3, 1>()).norm();
     sum += e, sum2 += e * e;
   }
   const double n = static_cast<double>(scan.size());
@@ -176,9 +181,9 @@ TEST_CASE("lidar: the street and town routes, sizes and classes") {
     things += o.instance > 0;
     if (o.instance > 0) CHECK(kitti::is_thing(o.semantic));
   }
-  for (int c : {kitti::kCar, kitti::kTruck, kitti::kBicycle, kitti::kPerson, kitti::kRoad,
-                kitti::kSidewalk, kitti::kBuilding, kitti::kFence, kitti::kVegetation,
-                kitti::kTerrain, kitti::kPole})
+  for (int c :
+       {kitti::kCar, kitti::kTruck, kitti::kBicycle, kitti::kPerson, kitti::kRoad, kitti::kSidewalk,
+        kitti::kBuilding, kitti::kFence, kitti::kVegetation, kitti::kTerrain, kitti::kPole})
     CHECK(classes.count(c) == 1);
   CHECK(things > 200);
   // The route stays on the road, clear of every primitive (the car drives through nothing).
@@ -219,7 +224,8 @@ TEST_CASE("lidar: a written sequence reads back with the simulated sensor poses 
   CHECK(line0.rfind("1.000000000000e+00 0.000000000000e+00", 0) == 0);  // pose 0 = I (KITTI)
   for (std::size_t n = 0; n < seq.size(); ++n) {
     const PointFrameData f = seq.load(n, true);
-    const Eigen::Matrix4d expected = first_inv * lidar_sensor_pose(scene, o, model, static_cast<int>(n));
+    const Eigen::Matrix4d expected =
+        first_inv * lidar_sensor_pose(scene, o, model, static_cast<int>(n));
     CHECK((f.pose.camera_to_world - expected).cwiseAbs().maxCoeff() < 1e-9);
     CHECK(f.pose.status == PoseStatus::kValid);
     CHECK(f.segmentation.warnings.empty());
@@ -297,9 +303,12 @@ TEST_CASE("lidar: predicted labels at strength 0 are the exact ones under per-sc
   std::set<std::uint32_t> ids_a, ids_b;
   for (int i = 0; i < 300; ++i) {
     CHECK((out[i] & 0xFFFFu) == static_cast<std::uint32_t>(sem[i]));
-    if (i < 100) ids_a.insert(out[i] >> 16);
-    else if (i < 200) ids_b.insert(out[i] >> 16);
-    else CHECK((out[i] >> 16) == 0);
+    if (i < 100)
+      ids_a.insert(out[i] >> 16);
+    else if (i < 200)
+      ids_b.insert(out[i] >> 16);
+    else
+      CHECK((out[i] >> 16) == 0);
   }
   REQUIRE(ids_a.size() == 1);
   REQUIRE(ids_b.size() == 1);
