@@ -9,10 +9,11 @@
 namespace pvdb {
 
 std::size_t filter_detection_outliers(const std::vector<LeafSet>& leaves,
-                                      std::vector<std::int32_t>& voxel_segment,
+                                      SegmentBuffer& voxel_segment,
                                       const std::vector<int>& detection_of_segment,
                                       association::Contingency& table,
-                                      const association::OutlierOptions& options, double voxel_size) {
+                                      const association::OutlierOptions& options,
+                                      double voxel_size) {
   using association::OutlierFilter;
   if (options.filter == OutlierFilter::kNone || table.num_detections == 0) return 0;
   // Each detection's voxels, in leaf order (deterministic).

@@ -8,6 +8,7 @@
 
 #include "association/contingency.h"
 #include "association/outliers.h"
+#include "engine/label_tally.h"
 #include "grids/map_grids.h"
 
 namespace pvdb {
@@ -16,9 +17,10 @@ namespace pvdb {
 // segment to its contingency row. Detection moments, when present, are refitted to the kept
 // voxels (metres, `voxel_size`). Returns the number of voxels dropped.
 std::size_t filter_detection_outliers(const std::vector<LeafSet>& leaves,
-                                      std::vector<std::int32_t>& voxel_segment,
+                                      SegmentBuffer& voxel_segment,
                                       const std::vector<int>& detection_of_segment,
                                       association::Contingency& table,
-                                      const association::OutlierOptions& options, double voxel_size);
+                                      const association::OutlierOptions& options,
+                                      double voxel_size);
 
 }  // namespace pvdb

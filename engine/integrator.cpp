@@ -9,7 +9,6 @@
 #include <cmath>
 #include <map>
 #include <optional>
-#include <unordered_map>
 
 #include "engine/leaf_cells.h"
 
@@ -386,8 +385,8 @@ std::vector<Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& gr
 
 IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& leaves,
                                   const DepthFrame& frame, const IntegrationOptions& options,
-                                  const LabelPass* labels,
-                                  const std::vector<std::uint64_t>* boxes) {
+                                  const LabelPass* labels, const std::vector<std::uint64_t>* boxes,
+                                  SegmentBuffer recycled) {
   const float trunc = static_cast<float>(grids.settings.truncation);
   const float band = options.label_band > 0 ? options.label_band : trunc;
   const double vs = grids.settings.voxel_size;
@@ -401,13 +400,26 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
   const Eigen::Vector3d step_x = Rt.col(0) * vs, step_y = Rt.col(1) * vs, step_z = Rt.col(2) * vs;
 
   IntegrationResult result;
-  if (labels) result.voxel_segment.assign(leaves.size() * kLeafVoxels, -1);
   std::optional<LabelTallies> tallies;
-  if (labels) tallies.emplace(*labels);
+  if (labels) {
+    // Every entry is written below, by the thread that owns its leaf.
+    result.voxel_segment = std::move(recycled);
+    result.voxel_segment.resize(leaves.size() * kLeafVoxels);
+    result.labelled.resize(leaves.size() * kMaskWords);
+    tallies.emplace(*labels);
+  }
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
     LabelTallies::Tally* tally = labels ? &tallies->local() : nullptr;
     for (std::size_t li = range.begin(); li != range.end(); ++li) {
       const LeafSet& leaf = leaves[li];
+      std::int32_t* segments = nullptr;
+      std::uint64_t* labelled = nullptr;
+      if (labels) {
+        segments = result.voxel_segment.data() + li * kLeafVoxels;
+        labelled = result.labelled.data() + li * kMaskWords;
+        std::fill_n(segments, kLeafVoxels, -1);
+        std::fill_n(labelled, kMaskWords, 0);
+      }
       const Coord o = leaf.tsdf->origin();
       const Eigen::Vector3d p0 = Rt * (Eigen::Vector3d(o.x(), o.y(), o.z()) * vs - cam.t);
       float* tsdf = leaf.tsdf->buffer().data();
@@ -447,7 +459,8 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
             }
             if (!labels || std::abs(sdf) >= band) continue;
             const int segment = labels->segment_index->at<int>(v, u);
-            result.voxel_segment[li * kLeafVoxels + n] = segment;
+            segments[n] = segment;
+            if (segment >= 0) labelled[n >> 6] |= std::uint64_t{1} << (n & 63);
             tallies->record(*tally, o.x() + x, o.y() + y, o.z() + z,
                             leaf.instance->buffer().data()[n], segment);
           }
@@ -460,7 +473,10 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
   return result;
 }
 
-void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w, VoteRule rule) {
+namespace {
+
+inline void vote_step(std::int32_t& id, float& weight, std::int32_t observed, float w,
+                      VoteRule rule) {
   if (observed == id) {
     weight += w;
   } else if (weight >= w) {
@@ -471,37 +487,69 @@ void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w, 
   }
 }
 
+// Per-thread changes of voxel counts by id: a flat array over the ids (the table's ids are dense
+// from 1), with a map for ids outside it (negative or implausibly large ids from a foreign map).
+struct CountChanges {
+  static constexpr std::int32_t kFlatIds = 1 << 22;
+  std::vector<std::int64_t> flat;
+  std::map<std::int32_t, std::int64_t> other;
+  void add(std::int32_t id, std::int64_t delta) {
+    if (id < 0 || id >= kFlatIds) {
+      other[id] += delta;
+      return;
+    }
+    if (static_cast<std::size_t>(id) >= flat.size()) flat.resize(std::size_t(id) * 2 + 16, 0);
+    flat[id] += delta;
+  }
+};
+
+}  // namespace
+
+void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w, VoteRule rule) {
+  vote_step(id, weight, observed, w, rule);
+}
+
 std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
-    const std::vector<LeafSet>& leaves, const std::vector<std::int32_t>& voxel_segment,
-    const std::vector<std::int32_t>& instance_of_segment, VoteWeight weighting, VoteRule rule) {
-  using Changes = std::unordered_map<std::int32_t, std::int64_t>;
-  tbb::enumerable_thread_specific<Changes> changes;
+    const std::vector<LeafSet>& leaves, const SegmentBuffer& voxel_segment,
+    const LabelledMasks& labelled, const std::vector<std::int32_t>& instance_of_segment,
+    VoteWeight weighting, VoteRule rule) {
+  tbb::enumerable_thread_specific<CountChanges> changes;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
-    Changes& local = changes.local();
+    CountChanges& local = changes.local();
     for (std::size_t li = range.begin(); li != range.end(); ++li) {
       std::int32_t* ids = leaves[li].instance->buffer().data();
       float* weights = leaves[li].instance_weight->buffer().data();
       const float* tsdf_weights = leaves[li].weight->buffer().data();
       const std::int32_t* segments = voxel_segment.data() + li * kLeafVoxels;
-      for (int n = 0; n < kLeafVoxels; ++n) {
-        if (segments[n] < 0) continue;
-        const std::int32_t observed = instance_of_segment[segments[n]];
-        if (observed == 0) continue;
-        const std::int32_t before = ids[n];
-        const float w = weighting == VoteWeight::kOne ? 1.0f : tsdf_weights[n];
-        vote_once(ids[n], weights[n], observed, w, rule);
-        if (ids[n] != before) {
-          --local[before];
-          ++local[ids[n]];
+      const std::uint64_t* words = labelled.data() + li * kMaskWords;
+      for (int word = 0; word < kMaskWords; ++word)
+        for (std::uint64_t bits = words[word]; bits; bits &= bits - 1) {
+          const int n = word * 64 + __builtin_ctzll(bits);
+          if (segments[n] < 0) continue;  // unlabelled since (outliers)
+          const std::int32_t observed = instance_of_segment[segments[n]];
+          if (observed == 0) continue;
+          const std::int32_t before = ids[n];
+          const float w = weighting == VoteWeight::kOne ? 1.0f : tsdf_weights[n];
+          vote_step(ids[n], weights[n], observed, w, rule);
+          if (ids[n] != before) {
+            local.add(before, -1);
+            local.add(ids[n], 1);
+          }
         }
-      }
     }
   });
-  std::map<std::int32_t, std::int64_t> total;  // integer sums: independent of the split
-  for (const Changes& c : changes)
-    for (const auto& [id, delta] : c) total[id] += delta;
+  // Integer sums: independent of the split.
+  std::vector<std::int64_t> flat;
+  std::map<std::int32_t, std::int64_t> other;
+  for (const CountChanges& c : changes) {
+    if (c.flat.size() > flat.size()) flat.resize(c.flat.size(), 0);
+    for (std::size_t id = 0; id < c.flat.size(); ++id) flat[id] += c.flat[id];
+    for (const auto& [id, delta] : c.other) other[id] += delta;
+  }
+  for (std::size_t id = 0; id < flat.size(); ++id)
+    if (flat[id] != 0) other[static_cast<std::int32_t>(id)] += flat[id];
   std::vector<std::pair<std::int32_t, std::int64_t>> out;
-  for (const auto& [id, delta] : total)
+  for (const auto& [id, delta] : other)
     if (delta != 0 && id != 0) out.emplace_back(id, delta);
   return out;
 }

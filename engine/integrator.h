@@ -55,7 +55,8 @@ struct LabelPass : SegmentLabels {
 
 struct IntegrationResult {
   association::Contingency contingency;
-  std::vector<std::int32_t> voxel_segment;  // leaves x 512: segment seen by a visible voxel, -1 none
+  SegmentBuffer voxel_segment;  // leaves x 512: segment seen by a visible voxel, -1 none
+  LabelledMasks labelled;       // leaves x 8: which entries of voxel_segment hold a segment
 };
 
 // Pass 1: updates tsdf, weight, colour of every voxel of `leaves` that projects onto valid depth
@@ -64,10 +65,12 @@ struct IntegrationResult {
 // accumulation keeps the result independent of the thread count. `boxes` (one mask per leaf, as
 // BandLeaves::boxes; ignored when carving) restricts the work to the marked boxes: it must mark
 // every voxel the band reaches, and find_band's do, so the result is the same as without.
+// `recycled` lends its memory to the result's voxel_segment (pass the last frame's, moved).
 IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& leaves,
                                   const DepthFrame& frame, const IntegrationOptions& options,
                                   const LabelPass* labels,
-                                  const std::vector<std::uint64_t>* boxes = nullptr);
+                                  const std::vector<std::uint64_t>* boxes = nullptr,
+                                  SegmentBuffer recycled = {});
 
 enum class VoteRule {
   kPaper,     // different id and W < w: id := new, W := w (eq. 1 of the paper)
@@ -83,9 +86,11 @@ enum class VoteWeight {
 // weight w: same id -> W += w; different and W >= w -> W -= w; different and W < w -> flip.
 // Returns the change of each id's voxel count (sorted by id, no zero entries), exact for any
 // thread count.
+// `labelled` (as IntegrationResult::labelled) names the entries of voxel_segment to visit.
 std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
-    const std::vector<LeafSet>& leaves, const std::vector<std::int32_t>& voxel_segment,
-    const std::vector<std::int32_t>& instance_of_segment, VoteWeight weighting, VoteRule rule);
+    const std::vector<LeafSet>& leaves, const SegmentBuffer& voxel_segment,
+    const LabelledMasks& labelled, const std::vector<std::int32_t>& instance_of_segment,
+    VoteWeight weighting, VoteRule rule);
 
 // Gives every voxel of instance `from` the id `into` (instance weights kept), in one parallel pass
 // over the instance grid's leaves. Returns the number of voxels relabelled.

@@ -7,11 +7,22 @@ namespace pvdb {
 LabelTallies::LabelTallies(const SegmentLabels& labels)
     : labels_(labels), tallies_([&labels] {
         Tally t;
+        t.slot_of_instance.assign(labels.is_thing_instance->size(), -1);
         t.detection_size.assign(labels.num_detections, 0);
         t.detection_mapped.assign(labels.num_detections, 0);
         if (labels.moments) t.detection_moments.assign(labels.num_detections, {});
         return t;
       }) {}
+
+std::int32_t LabelTallies::add_slot(Tally& tally, std::int32_t instance) const {
+  const auto slot = static_cast<std::int32_t>(tally.instance_of_slot.size());
+  tally.instance_of_slot.push_back(instance);
+  tally.target.push_back(0);
+  tally.target_labelled.push_back(0);
+  tally.joint.resize(tally.joint.size() + labels_.num_detections, 0);
+  if (labels_.moments) tally.target_moments.emplace_back();
+  return slot;
+}
 
 association::Contingency LabelTallies::merge(double voxel_size) {
   // Integer sums (moments hold integer voxel coordinates, exact in double) make the merged table
@@ -22,36 +33,39 @@ association::Contingency LabelTallies::merge(double voxel_size) {
   c.detection_size.assign(num_det, 0);
   c.detection_mapped.assign(num_det, 0);
   if (labels_.moments) c.detection_moments.assign(num_det, {});
-  std::unordered_map<std::uint64_t, std::int64_t> joint;
-  std::unordered_map<std::int32_t, std::int64_t> target, target_labelled;
-  std::unordered_map<std::int32_t, association::Moments> target_moments;
-  for (auto& t : tallies_) {
+  // The columns: thing instances that share a voxel with some detection, sorted by id.
+  for (const Tally& t : tallies_)
+    for (std::size_t s = 0; s < t.instance_of_slot.size(); ++s) {
+      const std::int64_t* row = t.joint.data() + s * num_det;
+      if (std::any_of(row, row + num_det, [](std::int64_t n) { return n != 0; }))
+        c.targets.push_back(t.instance_of_slot[s]);
+    }
+  std::sort(c.targets.begin(), c.targets.end());
+  c.targets.erase(std::unique(c.targets.begin(), c.targets.end()), c.targets.end());
+  const std::size_t num_targets = c.targets.size();
+  std::vector<std::int32_t> column(labels_.is_thing_instance->size(), -1);
+  for (std::size_t t = 0; t < num_targets; ++t) column[c.targets[t]] = static_cast<std::int32_t>(t);
+  c.joint.assign(static_cast<std::size_t>(num_det) * num_targets, 0);
+  c.target_size.assign(num_targets, 0);
+  c.target_labelled.assign(num_targets, 0);
+  if (labels_.moments) c.target_moments.assign(num_targets, {});
+  for (const Tally& t : tallies_) {
     for (int d = 0; d < num_det; ++d) {
       c.detection_size[d] += t.detection_size[d];
       c.detection_mapped[d] += t.detection_mapped[d];
     }
     if (labels_.moments)
       for (int d = 0; d < num_det; ++d) c.detection_moments[d].merge(t.detection_moments[d]);
-    for (auto& [key, count] : t.joint) joint[key] += count;
-    for (auto& [id, count] : t.target) target[id] += count;
-    for (auto& [id, count] : t.target_labelled) target_labelled[id] += count;
-    for (auto& [id, m] : t.target_moments) target_moments[id].merge(m);
-  }
-  for (auto& [key, count] : joint)
-    c.targets.push_back(static_cast<std::int32_t>(key & 0xFFFFFFFFu));
-  std::sort(c.targets.begin(), c.targets.end());
-  c.targets.erase(std::unique(c.targets.begin(), c.targets.end()), c.targets.end());
-  c.joint.assign(static_cast<std::size_t>(num_det) * c.targets.size(), 0);
-  for (auto& [key, count] : joint) {
-    const int d = static_cast<int>(key >> 32);
-    const auto id = static_cast<std::int32_t>(key & 0xFFFFFFFFu);
-    const auto t = std::lower_bound(c.targets.begin(), c.targets.end(), id) - c.targets.begin();
-    c.joint[static_cast<std::size_t>(d) * c.targets.size() + t] = count;
-  }
-  for (auto id : c.targets) {
-    c.target_size.push_back(target[id]);
-    c.target_labelled.push_back(target_labelled[id]);
-    if (labels_.moments) c.target_moments.push_back(target_moments[id]);
+    for (std::size_t s = 0; s < t.instance_of_slot.size(); ++s) {
+      const std::int32_t col = column[t.instance_of_slot[s]];
+      if (col < 0) continue;
+      const std::int64_t* row = t.joint.data() + s * num_det;
+      for (int d = 0; d < num_det; ++d)
+        c.joint[static_cast<std::size_t>(d) * num_targets + col] += row[d];
+      c.target_size[col] += t.target[s];
+      c.target_labelled[col] += t.target_labelled[s];
+      if (labels_.moments) c.target_moments[col].merge(t.target_moments[s]);
+    }
   }
   if (labels_.moments) {
     // Voxel index -> metres.

@@ -3,15 +3,51 @@
 // the observed surface, a front end records the segment its pixel or point shows and the voxel's
 // current instance; the per-thread tallies merge into the frame's Contingency with integer sums,
 // so the table is the same however the work was split. Internal to the engine.
-#include <cstdint>
-#include <unordered_map>
-#include <vector>
-
+//
+// The tallies are flat arrays: a detection is a row index (0 .. D-1) and a thread gives each thing
+// instance it meets a slot (instance id -> slot through one array over the instance ids), so a
+// record is a few array increments, and the merge maps slots onto the sorted target columns.
 #include <tbb/enumerable_thread_specific.h>
+
+#include <cstdint>
+#include <memory>
+#include <new>
+#include <type_traits>
+#include <utility>
+#include <vector>
 
 #include "association/contingency.h"
 
 namespace pvdb {
+
+// An allocator whose value-initialisation leaves the value unwritten, so that resize() of a large
+// buffer costs no pass over it (the caller writes every element itself).
+template <class T>
+struct DefaultInitAllocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = DefaultInitAllocator<U>;
+  };
+  DefaultInitAllocator() = default;
+  template <class U>
+  DefaultInitAllocator(const DefaultInitAllocator<U>&) noexcept {}
+  template <class U>
+  void construct(U* p) noexcept(std::is_nothrow_default_constructible<U>::value) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+
+// Per leaf of a frame's band, 512 entries: the segment a visible voxel saw, -1 none. Reused from
+// frame to frame (its memory stays mapped); pass 1 writes each leaf's entries once.
+using SegmentBuffer = std::vector<std::int32_t, DefaultInitAllocator<std::int32_t>>;
+// Per leaf, 8 words: bit n of word n / 64 set when entry n of the leaf's SegmentBuffer was written
+// with a segment (>= 0), so the vote visits only those voxels.
+using LabelledMasks = std::vector<std::uint64_t, DefaultInitAllocator<std::uint64_t>>;
+constexpr int kMaskWords = 8;
 
 // What the tallies need to know of a frame's segments.
 struct SegmentLabels {
@@ -24,13 +60,15 @@ struct SegmentLabels {
 class LabelTallies {
  public:
   struct Tally {
-    std::unordered_map<std::uint64_t, std::int64_t> joint;  // (detection, instance) -> voxels
-    std::unordered_map<std::int32_t, std::int64_t> target;  // thing instance -> visible voxels
-    std::unordered_map<std::int32_t, std::int64_t> target_labelled;  // ... seen labelled
+    std::vector<std::int32_t> slot_of_instance;  // instance id -> slot, -1 = none yet
+    std::vector<std::int32_t> instance_of_slot;
+    std::vector<std::int64_t> target;           // per slot: visible voxels of the instance
+    std::vector<std::int64_t> target_labelled;  // ... seen at a labelled pixel
+    std::vector<std::int64_t> joint;            // slot-major: [slot * D + detection] -> voxels
     std::vector<std::int64_t> detection_size;
     std::vector<std::int64_t> detection_mapped;  // detection voxels already carrying an instance
     std::vector<association::Moments> detection_moments;
-    std::unordered_map<std::int32_t, association::Moments> target_moments;
+    std::vector<association::Moments> target_moments;  // per slot
   };
 
   explicit LabelTallies(const SegmentLabels& labels);
@@ -43,27 +81,32 @@ class LabelTallies {
     const std::vector<char>& thing = *labels_.is_thing_instance;
     const bool current_is_thing =
         current > 0 && current < static_cast<std::int32_t>(thing.size()) && thing[current];
+    int slot = -1;
     if (current_is_thing) {
-      ++tally.target[current];
-      if (segment >= 0) ++tally.target_labelled[current];
-      if (labels_.moments) tally.target_moments[current].add(x, y, z);
+      slot = slot_of(tally, current);
+      ++tally.target[slot];
+      if (segment >= 0) ++tally.target_labelled[slot];
+      if (labels_.moments) tally.target_moments[slot].add(x, y, z);
     }
     const int det = segment >= 0 ? labels_.detection_of_segment[segment] : -1;
     if (det < 0) return;
     ++tally.detection_size[det];
     if (current != 0) ++tally.detection_mapped[det];
     if (labels_.moments) tally.detection_moments[det].add(x, y, z);
-    if (current_is_thing) ++tally.joint[pair_key(det, current)];
+    if (slot >= 0) ++tally.joint[static_cast<std::size_t>(slot) * labels_.num_detections + det];
   }
 
   // The merged table (moments in metres).
   association::Contingency merge(double voxel_size);
 
  private:
-  static std::uint64_t pair_key(int detection, std::int32_t instance) {
-    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(detection)) << 32) |
-           static_cast<std::uint32_t>(instance);
+  int slot_of(Tally& tally, std::int32_t instance) const {
+    std::int32_t& slot = tally.slot_of_instance[instance];
+    if (slot < 0) slot = add_slot(tally, instance);
+    return slot;
   }
+  std::int32_t add_slot(Tally& tally, std::int32_t instance) const;
+
   const SegmentLabels& labels_;
   tbb::enumerable_thread_specific<Tally> tallies_;
 };

@@ -82,6 +82,7 @@ struct Mapper::Impl {
   MapGrids grids;
   InstanceTable instances;
   cv::Mat depth_scratch;  // the clipped depth of the current frame, reused across frames
+  SegmentBuffer segment_scratch;  // pass 1's voxel segments, lent from frame to frame
 
   explicit Impl(const MapperOptions& o) : options(o) {
     MapSettings s;
@@ -191,9 +192,10 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
   stats.associate_ms = ms_since(t0);
 
   const auto t1 = std::chrono::steady_clock::now();
-  const auto changes = vote_instances(leaves, pass1.voxel_segment, instance_of_segment,
-                                      o.tsdf_vote_weight ? VoteWeight::kTsdf : VoteWeight::kOne,
-                                      o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
+  const auto changes =
+      vote_instances(leaves, pass1.voxel_segment, pass1.labelled, instance_of_segment,
+                     o.tsdf_vote_weight ? VoteWeight::kTsdf : VoteWeight::kOne,
+                     o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
   for (const auto& [id, delta] : changes) m.instances.add_voxels(id, delta);
   if (o.merge_instances)
     stats.merges = merge_covered_instances(m, pass1.contingency, matched.instance_for_detection);
@@ -292,8 +294,8 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   stats.band_ms = ms_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  IntegrationResult pass1 =
-      integrate_depth(m.grids, leaves, frame, io, seg ? &labels : nullptr, &band.boxes);
+  IntegrationResult pass1 = integrate_depth(m.grids, leaves, frame, io, seg ? &labels : nullptr,
+                                            &band.boxes, std::move(m.segment_scratch));
   stats.integrate_ms = ms_since(t0);
   if (!seg) {
     stats.band_leaves -= m.grids.prune_unobserved(created);
@@ -302,6 +304,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
 
   associate_and_vote(m, leaves, pass1,
                      {&seg->segments, &labels, &pixels, min_pixels, in.frame_number}, stats);
+  m.segment_scratch = std::move(pass1.voxel_segment);
   stats.band_leaves -= m.grids.prune_unobserved(created);
   return stats;
 }

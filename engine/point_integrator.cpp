@@ -117,7 +117,10 @@ IntegrationResult integrate_points(MapGrids& grids, const std::vector<LeafSet>& 
   const float max_weight = options.max_weight;
 
   IntegrationResult result;
-  if (labels) result.voxel_segment.assign(leaves.size() * kLeafVoxels, -1);
+  if (labels) {
+    result.voxel_segment.assign(leaves.size() * kLeafVoxels, -1);
+    result.labelled.assign(leaves.size() * kMaskWords, 0);
+  }
   std::optional<LabelTallies> tallies;
   if (labels) tallies.emplace(*labels);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
@@ -182,6 +185,8 @@ IntegrationResult integrate_points(MapGrids& grids, const std::vector<LeafSet>& 
       for (int n = 0; n < kLeafVoxels; ++n) {
         if (best_abs[n] == std::numeric_limits<float>::infinity()) continue;
         result.voxel_segment[li * kLeafVoxels + n] = best_segment[n];
+        if (best_segment[n] >= 0)
+          result.labelled[li * kMaskWords + (n >> 6)] |= std::uint64_t{1} << (n & 63);
         tallies->record(*tally, o.x() + (n >> 6), o.y() + ((n >> 3) & 7), o.z() + (n & 7), ids[n],
                         best_segment[n]);
       }
