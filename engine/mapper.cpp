@@ -83,6 +83,7 @@ struct Mapper::Impl {
   InstanceTable instances;
   cv::Mat depth_scratch;  // the clipped depth of the current frame, reused across frames
   SegmentBuffer segment_scratch;  // pass 1's voxel segments, lent from frame to frame
+  cv::Mat segment_scratch_image;  // the frame's segment ids on the integration grid
 
   explicit Impl(const MapperOptions& o) : options(o) {
     MapSettings s;
@@ -256,17 +257,22 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   if (seg) {
     if (seg->segment_index.type() != CV_32S || seg->segment_index.size() != in.depth.size())
       throw std::invalid_argument("segmentation is not on the depth grid");
-    segment_index = resample_nearest(seg->segment_index, in.intrinsics, frame.k);
-    if (segment_index.data == seg->segment_index.data) segment_index = segment_index.clone();
+    // Copied into a buffer kept across frames (no per-frame page faults), ids checked on the way.
+    const cv::Mat resampled = resample_nearest(seg->segment_index, in.intrinsics, frame.k);
+    m.segment_scratch_image.create(resampled.rows, resampled.cols, CV_32S);
+    segment_index = m.segment_scratch_image;
     const int n = static_cast<int>(seg->segments.size());
     pixels.assign(n, 0);
     min_pixels = o.min_segment_pixels * frame.k.width * frame.k.height /
                  (static_cast<double>(in.intrinsics.width) * in.intrinsics.height);
     for (int v = 0; v < segment_index.rows; ++v) {
+      const int* in_row = resampled.ptr<int>(v);
       int* row = segment_index.ptr<int>(v);
       const float* d = frame.depth.ptr<float>(v);
       for (int u = 0; u < segment_index.cols; ++u) {
-        if (row[u] >= n || row[u] < -1) row[u] = -1;  // out-of-range ids are void
+        const int s = in_row[u];
+        // Out-of-range ids are void.
+        row[u] = static_cast<unsigned>(s) < static_cast<unsigned>(n) ? s : -1;
         if (row[u] >= 0 && d[u] > 0) ++pixels[row[u]];
       }
     }
