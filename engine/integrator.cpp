@@ -46,9 +46,9 @@ class DepthPyramid {
     while (w > 1 || h > 1) {
       const int pw = w, ph = h;
       w = (w + 1) / 2, h = (h + 1) / 2;
-      Level next{w, h, std::vector<float>(std::size_t(w) * h),
-                 std::vector<float>(std::size_t(w) * h)};
-      for (int v = 0; v < h; ++v) {
+      Level next{w, h, Floats(std::size_t(w) * h), Floats(std::size_t(w) * h)};  // unwritten
+      // Rows are independent: in parallel for the large levels (the first reads every pixel).
+      auto rows = [&](int v) {
         const int r0 = 2 * v, r1 = std::min(2 * v + 1, ph - 1);
         float* lo = next.lo.data() + std::size_t(v) * w;
         float* hi = next.hi.data() + std::size_t(v) * w;
@@ -76,6 +76,13 @@ class DepthPyramid {
             hi[u] = std::max(std::max(ahi[c0], ahi[c1]), std::max(bhi[c0], bhi[c1]));
           }
         }
+      };
+      if (std::size_t(w) * h >= 4096) {
+        tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& r) {
+          for (int v = r.begin(); v != r.end(); ++v) rows(v);
+        });
+      } else {
+        for (int v = 0; v < h; ++v) rows(v);
       }
       levels_.push_back(std::move(next));
     }
@@ -119,9 +126,10 @@ class DepthPyramid {
   }
 
  private:
+  using Floats = std::vector<float, DefaultInitAllocator<float>>;
   struct Level {
     int w, h;
-    std::vector<float> lo, hi;
+    Floats lo, hi;
   };
   const cv::Mat& depth_;
   std::vector<Level> levels_;  // levels_[i] holds level i + 1

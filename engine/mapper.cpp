@@ -1,10 +1,12 @@
 #include "engine/mapper.h"
 
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 #include <chrono>
 #include <cmath>
-#include <stdexcept>
-
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 
 #include "engine/detection_filter.h"
 #include "engine/integrator.h"
@@ -265,17 +267,25 @@ FrameStats Mapper::integrate(const FrameInput& in) {
     pixels.assign(n, 0);
     min_pixels = o.min_segment_pixels * frame.k.width * frame.k.height /
                  (static_cast<double>(in.intrinsics.width) * in.intrinsics.height);
-    for (int v = 0; v < segment_index.rows; ++v) {
-      const int* in_row = resampled.ptr<int>(v);
-      int* row = segment_index.ptr<int>(v);
-      const float* d = frame.depth.ptr<float>(v);
-      for (int u = 0; u < segment_index.cols; ++u) {
-        const int s = in_row[u];
-        // Out-of-range ids are void.
-        row[u] = static_cast<unsigned>(s) < static_cast<unsigned>(n) ? s : -1;
-        if (row[u] >= 0 && d[u] > 0) ++pixels[row[u]];
+    // Rows in parallel, pixel counts per thread (integer sums: the same for any split).
+    tbb::enumerable_thread_specific<std::vector<int>> counts(
+        [n] { return std::vector<int>(n, 0); });
+    tbb::parallel_for(tbb::blocked_range<int>(0, segment_index.rows, 16), [&](const auto& rows) {
+      std::vector<int>& local = counts.local();
+      for (int v = rows.begin(); v != rows.end(); ++v) {
+        const int* in_row = resampled.ptr<int>(v);
+        int* row = segment_index.ptr<int>(v);
+        const float* d = frame.depth.ptr<float>(v);
+        for (int u = 0; u < segment_index.cols; ++u) {
+          const int s = in_row[u];
+          // Out-of-range ids are void.
+          row[u] = static_cast<unsigned>(s) < static_cast<unsigned>(n) ? s : -1;
+          if (row[u] >= 0 && d[u] > 0) ++local[row[u]];
+        }
       }
-    }
+    });
+    for (const std::vector<int>& local : counts)
+      for (int s = 0; s < n; ++s) pixels[s] += local[s];
     labels.segment_index = &segment_index;
     labels.detection_of_segment.assign(n, -1);
     for (int s = 0; s < n; ++s) {

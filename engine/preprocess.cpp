@@ -1,5 +1,7 @@
 #include "engine/preprocess.h"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -28,11 +30,16 @@ cv::Mat resample_nearest(const cv::Mat& image, const Intrinsics& in_k, const Int
 void clip_depth(const cv::Mat& depth, double depth_min, double depth_max, cv::Mat& out) {
   out.create(depth.rows, depth.cols, CV_32F);
   const float lo = static_cast<float>(depth_min), hi = static_cast<float>(depth_max);
-  for (int v = 0; v < out.rows; ++v) {
-    const float* in = depth.ptr<float>(v);
-    float* d = out.ptr<float>(v);
-    for (int u = 0; u < out.cols; ++u) d[u] = in[u] >= lo && in[u] <= hi ? in[u] : 0.0f;
-  }
+  // Rows in parallel: one of the few per-pixel passes outside the parallel stages.
+  tbb::parallel_for(tbb::blocked_range<int>(0, out.rows, 16),
+                    [&](const tbb::blocked_range<int>& r) {
+                      for (int v = r.begin(); v != r.end(); ++v) {
+                        const float* in = depth.ptr<float>(v);
+                        float* d = out.ptr<float>(v);
+                        for (int u = 0; u < out.cols; ++u)
+                          d[u] = in[u] >= lo && in[u] <= hi ? in[u] : 0.0f;
+                      }
+                    });
 }
 
 }  // namespace pvdb

@@ -1,5 +1,7 @@
 #include "grids/map_grids.h"
 
+#include <tbb/task_group.h>
+
 namespace pvdb {
 
 MapGrids MapGrids::create(const MapSettings& settings) {
@@ -29,20 +31,26 @@ MapGrids MapGrids::create(const MapSettings& settings) {
 std::vector<LeafSet> MapGrids::touch_leaves(const std::vector<openvdb::Coord>& origins,
                                             std::vector<openvdb::Coord>* created) {
   std::vector<LeafSet> leaves(origins.size());
-  auto tsdf_acc = tsdf->getAccessor();
-  auto weight_acc = weight->getAccessor();
-  auto instance_acc = instance->getAccessor();
-  auto iw_acc = instance_weight->getAccessor();
-  for (std::size_t i = 0; i < origins.size(); ++i) {
-    const openvdb::Coord& o = origins[i];
-    LeafSet& l = leaves[i];
-    if (created && !tsdf_acc.probeLeaf(o)) created->push_back(o);
-    l.tsdf = tsdf_acc.touchLeaf(o);
-    l.weight = weight_acc.touchLeaf(o);
-    l.instance = instance_acc.touchLeaf(o);
-    l.instance_weight = iw_acc.touchLeaf(o);
-    if (color) l.color = color->tree().touchLeaf(o);
-  }
+  // Topology changes within one tree are serial, but the grids are separate trees: one task per
+  // grid (new leaves are allocated and filled there, the larger part of this stage).
+  auto touch = [&](auto& grid, auto member) {
+    auto acc = grid->getAccessor();
+    for (std::size_t i = 0; i < origins.size(); ++i) leaves[i].*member = acc.touchLeaf(origins[i]);
+  };
+  tbb::task_group tasks;
+  tasks.run([&] {
+    if (created) {
+      auto acc = tsdf->getConstAccessor();
+      for (const openvdb::Coord& o : origins)
+        if (!acc.probeConstLeaf(o)) created->push_back(o);
+    }
+    touch(tsdf, &LeafSet::tsdf);
+  });
+  tasks.run([&] { touch(weight, &LeafSet::weight); });
+  tasks.run([&] { touch(instance, &LeafSet::instance); });
+  if (color) tasks.run([&] { touch(color, &LeafSet::color); });
+  touch(instance_weight, &LeafSet::instance_weight);
+  tasks.wait();
   return leaves;
 }
 

@@ -5,6 +5,11 @@ Reads a 7-Scenes or ScanNet-export sequence, integrates depth (+colour) with the
 truncation and depth range, reports mean ms per frame (integration only, frames preloaded), and
 writes the surface as a point cloud (extract_point_cloud; Debian's 0.16 extract_triangle_mesh can
 abort on 2 cm maps). Uses Debian's python3-open3d.
+
+--end-to-end instead times Open3D's own loop as a user runs it: per frame the pose file,
+o3d.t.io.read_image of depth (and colour), block coordinates and integration, nothing preloaded;
+it reports that loop's ms per frame and frames/s (the Python and Open3D start-up before the loop is
+left out, and is in `startup_s`).
 """
 import argparse
 import glob
@@ -13,9 +18,11 @@ import os
 import sys
 import time
 
-import numpy as np
-import open3d as o3d
-import open3d.core as o3c
+T_START = time.perf_counter()
+
+import numpy as np  # noqa: E402
+import open3d as o3d  # noqa: E402
+import open3d.core as o3c  # noqa: E402
 
 
 def frames(seq):
@@ -41,6 +48,8 @@ def main():
     ap.add_argument("--no-color", action="store_true")
     ap.add_argument("--out-cloud", help="write the surface point cloud (.ply)")
     ap.add_argument("--json", help="write timings as JSON")
+    ap.add_argument("--end-to-end", action="store_true",
+                    help="time reading + decoding + integration per frame, nothing preloaded")
     a = ap.parse_args()
     trunc = a.truncation if a.truncation > 0 else 4 * a.voxel_size
     K, items = frames(a.sequence)
@@ -53,6 +62,10 @@ def main():
         names, dtypes, channels = names + ("color",), dtypes + (o3c.float32,), channels + ((3),)
     vbg = o3d.t.geometry.VoxelBlockGrid(names, dtypes, channels, voxel_size=a.voxel_size,
                                         block_resolution=8, block_count=200000, device=device)
+    if a.end_to_end:
+        result = end_to_end(a, vbg, intr, items, trunc)
+        finish(a, vbg, result)
+        return 0
     loaded = []
     for d, c, p in items:
         pose = np.loadtxt(p)
@@ -74,6 +87,35 @@ def main():
     result = {"frames": len(times), "ms_per_frame": 1000 * float(np.mean(times)),
               "ms_per_frame_median": 1000 * float(np.median(times)), "voxel_size": a.voxel_size,
               "truncation": trunc}
+    finish(a, vbg, result)
+    return 0
+
+
+def end_to_end(a, vbg, intr, items, trunc):
+    """Open3D's loop as a user writes it: read, decode, integrate, frame after frame."""
+    startup = time.perf_counter() - T_START
+    t0 = time.perf_counter()
+    frames = 0
+    for d, c, p in items:
+        pose = np.loadtxt(p)
+        if not np.all(np.isfinite(pose)):
+            continue
+        depth = o3d.t.io.read_image(d)
+        ext = o3c.Tensor(np.linalg.inv(pose), o3c.float64)
+        blocks = vbg.compute_unique_block_coordinates(depth, intr, ext, 1000.0, a.depth_max, trunc / a.voxel_size)
+        if a.no_color:
+            vbg.integrate(blocks, depth, intr, ext, 1000.0, a.depth_max, trunc / a.voxel_size)
+        else:
+            color = o3d.t.io.read_image(c)
+            vbg.integrate(blocks, depth, color, intr, intr, ext, 1000.0, a.depth_max, trunc / a.voxel_size)
+        frames += 1
+    loop = time.perf_counter() - t0
+    return {"frames": frames, "end_to_end": True, "ms_per_frame": 1000 * loop / max(frames, 1),
+            "frames_per_second": frames / loop if loop > 0 else 0.0, "loop_s": loop, "startup_s": startup,
+            "voxel_size": a.voxel_size, "truncation": trunc}
+
+
+def finish(a, vbg, result):
     if a.out_cloud:
         pcd = vbg.extract_point_cloud()
         o3d.t.io.write_point_cloud(a.out_cloud, pcd)
