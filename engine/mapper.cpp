@@ -271,16 +271,19 @@ FrameStats Mapper::integrate(const FrameInput& in) {
     tbb::enumerable_thread_specific<std::vector<int>> counts(
         [n] { return std::vector<int>(n, 0); });
     tbb::parallel_for(tbb::blocked_range<int>(0, segment_index.rows, 16), [&](const auto& rows) {
-      std::vector<int>& local = counts.local();
+      // Locals (not captures, which the stores might alias).
+      int* local = counts.local().data();
+      const int cols = segment_index.cols;
+      const unsigned num = static_cast<unsigned>(n);
       for (int v = rows.begin(); v != rows.end(); ++v) {
         const int* in_row = resampled.ptr<int>(v);
         int* row = segment_index.ptr<int>(v);
         const float* d = frame.depth.ptr<float>(v);
-        for (int u = 0; u < segment_index.cols; ++u) {
-          const int s = in_row[u];
+        for (int u = 0; u < cols; ++u) {
           // Out-of-range ids are void.
-          row[u] = static_cast<unsigned>(s) < static_cast<unsigned>(n) ? s : -1;
-          if (row[u] >= 0 && d[u] > 0) ++local[row[u]];
+          const int s = static_cast<unsigned>(in_row[u]) < num ? in_row[u] : -1;
+          row[u] = s;
+          if (s >= 0 && d[u] > 0) ++local[s];
         }
       }
     });

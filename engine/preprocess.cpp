@@ -33,11 +33,15 @@ void clip_depth(const cv::Mat& depth, double depth_min, double depth_max, cv::Ma
   // Rows in parallel: one of the few per-pixel passes outside the parallel stages.
   tbb::parallel_for(tbb::blocked_range<int>(0, out.rows, 16),
                     [&](const tbb::blocked_range<int>& r) {
+                      // Locals (not captures, which the stores might alias), so the row loop
+                      // vectorises.
+                      const float low = lo, high = hi;
+                      const int cols = out.cols;
                       for (int v = r.begin(); v != r.end(); ++v) {
                         const float* in = depth.ptr<float>(v);
                         float* d = out.ptr<float>(v);
-                        for (int u = 0; u < out.cols; ++u)
-                          d[u] = in[u] >= lo && in[u] <= hi ? in[u] : 0.0f;
+                        for (int u = 0; u < cols; ++u)
+                          d[u] = in[u] >= low && in[u] <= high ? in[u] : 0.0f;
                       }
                     });
 }
