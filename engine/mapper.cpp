@@ -1,10 +1,12 @@
 #include "engine/mapper.h"
 
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 #include <chrono>
 #include <cmath>
-#include <stdexcept>
-
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 
 #include "engine/detection_filter.h"
 #include "engine/integrator.h"
@@ -82,6 +84,8 @@ struct Mapper::Impl {
   MapGrids grids;
   InstanceTable instances;
   cv::Mat depth_scratch;  // the clipped depth of the current frame, reused across frames
+  SegmentBuffer segment_scratch;  // pass 1's voxel segments, lent from frame to frame
+  cv::Mat segment_scratch_image;  // the frame's segment ids on the integration grid
 
   explicit Impl(const MapperOptions& o) : options(o) {
     MapSettings s;
@@ -191,9 +195,10 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
   stats.associate_ms = ms_since(t0);
 
   const auto t1 = std::chrono::steady_clock::now();
-  const auto changes = vote_instances(leaves, pass1.voxel_segment, instance_of_segment,
-                                      o.tsdf_vote_weight ? VoteWeight::kTsdf : VoteWeight::kOne,
-                                      o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
+  const auto changes =
+      vote_instances(leaves, pass1.voxel_segment, pass1.labelled, instance_of_segment,
+                     o.tsdf_vote_weight ? VoteWeight::kTsdf : VoteWeight::kOne,
+                     o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
   for (const auto& [id, delta] : changes) m.instances.add_voxels(id, delta);
   if (o.merge_instances)
     stats.merges = merge_covered_instances(m, pass1.contingency, matched.instance_for_detection);
@@ -254,20 +259,36 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   if (seg) {
     if (seg->segment_index.type() != CV_32S || seg->segment_index.size() != in.depth.size())
       throw std::invalid_argument("segmentation is not on the depth grid");
-    segment_index = resample_nearest(seg->segment_index, in.intrinsics, frame.k);
-    if (segment_index.data == seg->segment_index.data) segment_index = segment_index.clone();
+    // Copied into a buffer kept across frames (no per-frame page faults), ids checked on the way.
+    const cv::Mat resampled = resample_nearest(seg->segment_index, in.intrinsics, frame.k);
+    m.segment_scratch_image.create(resampled.rows, resampled.cols, CV_32S);
+    segment_index = m.segment_scratch_image;
     const int n = static_cast<int>(seg->segments.size());
     pixels.assign(n, 0);
     min_pixels = o.min_segment_pixels * frame.k.width * frame.k.height /
                  (static_cast<double>(in.intrinsics.width) * in.intrinsics.height);
-    for (int v = 0; v < segment_index.rows; ++v) {
-      int* row = segment_index.ptr<int>(v);
-      const float* d = frame.depth.ptr<float>(v);
-      for (int u = 0; u < segment_index.cols; ++u) {
-        if (row[u] >= n || row[u] < -1) row[u] = -1;  // out-of-range ids are void
-        if (row[u] >= 0 && d[u] > 0) ++pixels[row[u]];
+    // Rows in parallel, pixel counts per thread (integer sums: the same for any split).
+    tbb::enumerable_thread_specific<std::vector<int>> counts(
+        [n] { return std::vector<int>(n, 0); });
+    tbb::parallel_for(tbb::blocked_range<int>(0, segment_index.rows, 16), [&](const auto& rows) {
+      // Locals (not captures, which the stores might alias).
+      int* local = counts.local().data();
+      const int cols = segment_index.cols;
+      const unsigned num = static_cast<unsigned>(n);
+      for (int v = rows.begin(); v != rows.end(); ++v) {
+        const int* in_row = resampled.ptr<int>(v);
+        int* row = segment_index.ptr<int>(v);
+        const float* d = frame.depth.ptr<float>(v);
+        for (int u = 0; u < cols; ++u) {
+          // Out-of-range ids are void.
+          const int s = static_cast<unsigned>(in_row[u]) < num ? in_row[u] : -1;
+          row[u] = s;
+          if (s >= 0 && d[u] > 0) ++local[s];
+        }
       }
-    }
+    });
+    for (const std::vector<int>& local : counts)
+      for (int s = 0; s < n; ++s) pixels[s] += local[s];
     labels.segment_index = &segment_index;
     labels.detection_of_segment.assign(n, -1);
     for (int s = 0; s < n; ++s) {
@@ -292,8 +313,8 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   stats.band_ms = ms_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  IntegrationResult pass1 =
-      integrate_depth(m.grids, leaves, frame, io, seg ? &labels : nullptr, &band.boxes);
+  IntegrationResult pass1 = integrate_depth(m.grids, leaves, frame, io, seg ? &labels : nullptr,
+                                            &band.boxes, std::move(m.segment_scratch));
   stats.integrate_ms = ms_since(t0);
   if (!seg) {
     stats.band_leaves -= m.grids.prune_unobserved(created);
@@ -302,6 +323,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
 
   associate_and_vote(m, leaves, pass1,
                      {&seg->segments, &labels, &pixels, min_pixels, in.frame_number}, stats);
+  m.segment_scratch = std::move(pass1.voxel_segment);
   stats.band_leaves -= m.grids.prune_unobserved(created);
   return stats;
 }
