@@ -48,6 +48,9 @@ void add_simulate_command(CLI::App& app) {
   auto* scans = cmd->add_option("--scans", args->lidar.scans,
                                 "Number of LiDAR scans, one per 0.1 s at 10 m/s (lidar; default "
                                 "0 = the whole route)");
+  auto* blocks = cmd->add_option("--blocks", args->lidar.town_blocks,
+                                 "Town of N x N blocks of 90 m (lidar, --size town; default 3: a "
+                                 "1.33 km route; 6: 4.28 km)");
   auto* steps = cmd->add_option("--azimuth-steps", args->lidar.azimuth_steps,
                                 "Azimuth steps per LiDAR turn (lidar; default 2000)");
   auto* spacing = cmd->add_option("--gt-spacing", args->lidar.gt_spacing,
@@ -71,7 +74,7 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_option("--scene", args->scene, "ScanNet scene name for --mesh-gt (e.g. scene0000_00)");
   cmd->add_option("--label-map", args->label_map,
                   "ScanNet label table (v1 or v2 TSV) for --mesh-gt");
-  cmd->callback([args, frames, width, height, scans, steps, spacing, gt_range, cmd]() {
+  cmd->callback([args, frames, width, height, scans, blocks, steps, spacing, gt_range, cmd]() {
     if (args->sensor == "lidar") {
       for (const CLI::Option* rgbd_only : {frames, width, height})
         if (rgbd_only->count() > 0)
@@ -85,6 +88,8 @@ void add_simulate_command(CLI::App& app) {
       o.noise = !args->no_noise;
       o.segmentation_errors = args->options.segmentation_errors;
       o.size = sim::parse_street_size(args->size.empty() ? "street" : args->size);
+      if (blocks->count() > 0 && o.size != sim::StreetSize::kTown)
+        throw InputError("--blocks", "applies to --size town only");
       const sim::LidarSimulationSummary s = sim::simulate_lidar(o);
       std::cout << "simulated " << s.scans << " LiDAR scans (" << s.points << " points) of a "
                 << (args->size.empty() ? "street" : args->size) << " drive of " << s.driven
@@ -94,7 +99,7 @@ void add_simulate_command(CLI::App& app) {
                 << " s summed over scans) -> " << o.out.string() << "\n";
       return;
     }
-    for (const CLI::Option* lidar_only : {scans, steps, spacing, gt_range})
+    for (const CLI::Option* lidar_only : {scans, blocks, steps, spacing, gt_range})
       if (lidar_only->count() > 0)
         throw InputError(lidar_only->get_name(), "applies to --sensor lidar only");
     if (args->size.empty()) args->size = "room";

@@ -124,7 +124,7 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
   LidarSimulationOptions o = options;
   validate(o);
   const auto start = std::chrono::steady_clock::now();
-  const StreetScene scene = generate_street(o.seed, o.size);
+  const StreetScene scene = generate_street(o.seed, o.size, o.town_blocks);
   const StreetRaycaster caster(scene);
   LidarModel model = LidarModel::hdl64e();
   model.azimuth_steps = o.azimuth_steps;

@@ -30,7 +30,8 @@ struct LidarSimulationOptions {
   std::filesystem::path out;
   std::uint64_t seed = 0;
   StreetSize size = StreetSize::kStreet;
-  int scans = 0;  // 0: the whole route
+  int town_blocks = kDefaultTownBlocks;  // town: N x N blocks of 90 m (street_scene.h)
+  int scans = 0;                         // 0: the whole route
   int azimuth_steps = 2000;
   bool noise = true;  // range noise and dropouts; off: exact ranges, every return
   double segmentation_errors = 0.5;
@@ -50,8 +51,8 @@ struct LidarSimulationSummary {
 };
 
 // Throws InputError for an unwritable output directory or options out of range (negative
-// scans, more scans than the route holds, azimuth steps outside 16..20000, error strength
-// outside 0..10, a non-positive speed, period or GT spacing).
+// scans, more scans than the route holds, town blocks outside 1..20, azimuth steps
+// outside 16..20000, error strength outside 0..10, a non-positive speed, period or GT spacing).
 LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options);
 
 // The sensor-to-world pose of scan n (world = the scene's frame) and KITTI's Tr used for it.

@@ -278,7 +278,8 @@ void add_route(StreetScene& s, const std::vector<Eigen::Vector2d>& waypoints, do
 
 }  // namespace
 
-StreetScene generate_street(std::uint64_t seed, StreetSize size) {
+StreetScene generate_street(std::uint64_t seed, StreetSize size, int town_blocks) {
+  if (town_blocks < 1 || town_blocks > 20) throw InputError("--blocks", "must be within 1..20");
   StreetScene s;
   Builder b(s, seed);
   const double w = kRoadHalfWidth;
@@ -291,7 +292,7 @@ StreetScene generate_street(std::uint64_t seed, StreetSize size) {
     b.parking(road, true, {});
     add_route(s, {Eigen::Vector2d(5, 0), Eigen::Vector2d(length - 5, 0)}, 8.0);
   } else {
-    const int blocks = 3;
+    const int blocks = town_blocks;
     const double pitch = 90, span = blocks * pitch, outer = 45;
     for (int k = 0; k <= blocks; ++k) {
       s.roads.push_back(
@@ -318,7 +319,7 @@ StreetScene generate_street(std::uint64_t seed, StreetSize size) {
       b.parking(s.roads[2 * k], true, crossings);
       b.parking(s.roads[2 * k + 1], false, crossings);
     }
-    // Serpentine: east along y = 0, north, west along y = 90, north, ... (six turns).
+    // Serpentine: east along y = 0, north, west along y = 90, north, ... (2 x blocks turns).
     std::vector<Eigen::Vector2d> waypoints;
     for (int k = 0; k <= blocks; ++k) {
       const double y = k * pitch;

@@ -7,7 +7,8 @@
 // the road rectangles and terrain elsewhere. World frame: metres, +Z up, road at z = 0.
 //  - street: one straight road of 200 m between two rows of buildings (a test runs it in seconds);
 //  - town: a grid of 3 x 3 blocks of 90 m (4 x 4 crossings), a serpentine route of about 1.3 km
-//    with six turns.
+//    with six turns; `town_blocks` = N makes it N x N blocks (a route of (N + 1) rows of 90 N m
+//    and 2 N turns: 6 blocks give 4.28 km).
 // The car's route runs along the right lane (1.75 m right of the centre line) with quarter-circle
 // turns of 8 m radius at the crossings. The same (seed, size) gives the same street everywhere.
 #include <Eigen/Core>
@@ -67,6 +68,10 @@ struct StreetScene {
 
 constexpr int kGroundRoad = 0, kGroundTerrain = 1;
 
-StreetScene generate_street(std::uint64_t seed, StreetSize size);
+constexpr int kDefaultTownBlocks = 3;
+
+// `town_blocks` (1..20) applies to the town only.
+StreetScene generate_street(std::uint64_t seed, StreetSize size,
+                            int town_blocks = kDefaultTownBlocks);
 
 }  // namespace pvdb::sim

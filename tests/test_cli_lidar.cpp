@@ -84,4 +84,16 @@ TEST_CASE("simulate: options of the other sensor are one-line errors") {
         "error: --scans: 300 scans need 299.0 m of route; the route is 190.0 m long (at most 191 "
         "scans)\n");
   CHECK(!fs::exists(d / "d"));
+  r = cli("simulate --sensor lidar --blocks 4 --out " + q(d / "e"), d / "5");
+  CHECK(r.err == "error: --blocks: applies to --size town only\n");
+  r = cli("simulate --sensor lidar --size town --blocks 0 --out " + q(d / "f"), d / "6");
+  CHECK(r.err == "error: --blocks: must be within 1..20\n");
+  r = cli("simulate --blocks 4 --out " + q(d / "g"), d / "7");
+  CHECK(r.err == "error: --blocks: applies to --sensor lidar only\n");
+  r = cli("simulate --sensor lidar --size town --blocks 1 --scans 300 --out " + q(d / "h"),
+          d / "8");
+  CHECK(r.err ==
+        "error: --scans: 300 scans need 299.0 m of route; the route is 263.1 m long (at most 264 "
+        "scans)\n");
+  for (const char* dir : {"e", "f", "g", "h"}) CHECK(!fs::exists(d / dir));
 }

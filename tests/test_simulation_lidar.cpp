@@ -200,6 +200,28 @@ TEST_CASE("lidar: the street and town routes, sizes and classes") {
       CHECK(prim.z0 > 2.0);  // only overhanging tree crowns may be above the car
     }
   }
+  // A larger town (--blocks): (N + 1) rows of 90 N m joined by N legs of 90 m, 2 N turns of
+  // 8 m radius (each 16 - 4 pi m shorter than its corner), the route on the road throughout.
+  for (int blocks : {1, 6}) {
+    const StreetScene big = generate_street(0, StreetSize::kTown, blocks);
+    const double corner = 16 - 4 * std::acos(-1.0);
+    CHECK(big.route_length() ==
+          Approx((blocks + 1) * 90.0 * blocks + blocks * 90.0 - 2 * blocks * corner));
+    int big_turns = 0;
+    for (const RoutePiece& p : big.route) big_turns += p.curvature != 0;
+    CHECK(big_turns == 2 * blocks);
+    for (double s = 0; s < big.route_length(); s += 10) {
+      Eigen::Vector2d p;
+      double heading;
+      big.route_at(s, p, heading);
+      bool on_road = false;
+      for (const auto& r : big.roads) on_road = on_road || r.contains(p);
+      CHECK(on_road);
+    }
+  }
+  CHECK(generate_street(0, StreetSize::kTown, 6).route_length() > 4000);
+  CHECK(generate_street(0, StreetSize::kTown, 3).primitives.size() == town.primitives.size());
+  CHECK_THROWS_WITH(generate_street(0, StreetSize::kTown, 21), "--blocks: must be within 1..20");
   CHECK_THROWS_WITH(parse_street_size("village"),
                     "--size: unknown LiDAR scene size 'village' (expected street or town)");
 }
