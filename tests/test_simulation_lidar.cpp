@@ -84,6 +84,20 @@ LidarSimulationOptions small_street(const fs::path& out) {
   return o;
 }
 
+// Points of the route, every `step` metres, that lie on no road.
+int off_road_points(const StreetScene& scene, double step) {
+  int off = 0;
+  for (double s = 0; s < scene.route_length(); s += step) {
+    Eigen::Vector2d p;
+    double heading;
+    scene.route_at(s, p, heading);
+    bool on_road = false;
+    for (const auto& r : scene.roads) on_road = on_road || r.contains(p);
+    off += !on_road;
+  }
+  return off;
+}
+
 }  // namespace
 
 TEST_CASE(
@@ -187,14 +201,11 @@ TEST_CASE("lidar: the street and town routes, sizes and classes") {
     CHECK(classes.count(c) == 1);
   CHECK(things > 200);
   // The route stays on the road, clear of every primitive (the car drives through nothing).
-  const StreetRaycaster caster(town);
+  CHECK(off_road_points(town, 5) == 0);
   for (double s = 0; s < town.route_length(); s += 5) {
     Eigen::Vector2d p;
     double heading;
     town.route_at(s, p, heading);
-    bool on_road = false;
-    for (const auto& r : town.roads) on_road = on_road || r.contains(p);
-    CHECK(on_road);
     for (const StreetPrimitive& prim : town.primitives) {
       if (!prim.footprint().contains(p)) continue;
       CHECK(prim.z0 > 2.0);  // only overhanging tree crowns may be above the car
@@ -210,14 +221,7 @@ TEST_CASE("lidar: the street and town routes, sizes and classes") {
     int big_turns = 0;
     for (const RoutePiece& p : big.route) big_turns += p.curvature != 0;
     CHECK(big_turns == 2 * blocks);
-    for (double s = 0; s < big.route_length(); s += 10) {
-      Eigen::Vector2d p;
-      double heading;
-      big.route_at(s, p, heading);
-      bool on_road = false;
-      for (const auto& r : big.roads) on_road = on_road || r.contains(p);
-      CHECK(on_road);
-    }
+    CHECK(off_road_points(big, 10) == 0);
   }
   CHECK(generate_street(0, StreetSize::kTown, 6).route_length() > 4000);
   CHECK(generate_street(0, StreetSize::kTown, 3).primitives.size() == town.primitives.size());
