@@ -5,6 +5,7 @@
 #include <map>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <set>
 
 namespace pvdb::sim {
@@ -152,8 +153,9 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     d.category = proto_category[s];
     if (find(parent, s) != s || area[s] == 0) continue;
     const bool thing = proto_thing[s];
-    Rng episode = coherent && thing ? object_episode(coherence, proto_object[s]) : Rng(0);
-    Rng& draws = coherent && thing ? episode : rng;
+    std::optional<Rng> episode;  // the object's episode draws under the coherent model
+    if (coherent && thing) episode.emplace(object_episode(coherence, proto_object[s]));
+    Rng& draws = episode ? *episode : rng;
     const double p_miss = strength * (0.05 + 0.6 * std::exp(-area[s] / (0.004 * image_area)));
     const bool missed = draws.chance(p_miss);
     const bool swapped = draws.chance(0.12 * strength);
