@@ -27,8 +27,8 @@
 //      picks match-or-new jointly. Subtracting each row's birth value leaves the same optimum, so
 //      it is solved as the rectangular LAP on gains max(0, s - birth_iou), a zero gain reading as
 //      "new instance": a detection whose best pair is taken falls back to its second best.
-//   3. (Off by default: the sweep found it bets on one error model.) An unmatched detection
-//      with at least `containment` (> 0) of its N'_d voxels in one target that
+//   3. An unmatched detection with at least `containment` (> 0; 0 turns the step off) of its N'_d
+//      voxels in one target that
 //      another detection of the same category matched this frame is a part of that target: the
 //      2D segmenter split one object, or the map holds two objects under one id. History tells
 //      them apart: it joins the target when the target was seen whole (matched with no such
@@ -59,9 +59,9 @@ struct LapOptions {
   double birth_iou = 0.15;    // a match must score above this, else a new instance
   double class_weight = 0.5;  // how much class disagreement discounts the score, in [0, 1]
   double class_prior = 1.0;   // pseudo-votes of the class agreement prior, > 0
-  double containment = 0.0;   // share of N'_d inside a target matched this frame; 0 = off
+  double containment = 0.8;   // share of N'_d inside a target matched this frame; 0 = off
   bool known_union = true;    // IoU' over N'_d, M'_t; false: the raw N_d, M_t of every method
-  double parted_ratio = 1.0;  // a part joins when whole frames > parted_ratio x parted frames
+  double parted_ratio = 3.0;  // a part joins when whole frames > parted_ratio x parted frames
 };
 
 // What the map knows beyond this frame's contingency, for Method::kLap: the category of each

@@ -147,9 +147,20 @@ TEST_CASE("a part of a split detection joins its target only when the target is 
   e.target_whole_frames = {8};
   e.target_parted_frames = {1};
   AssociationOptions o = lap();
-  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 0});  // off by default
-  o.lap.containment = 0.5;
+  CHECK(o.lap.containment == 0.8);   // on by default: d1 has all of its 10 voxels in t3
+  CHECK(o.lap.parted_ratio == 3.0);  // and t3 was seen whole 8 > 3 x 1 times
   AssociationResult r = associate(t, o, &e);
+  CHECK(r.instance_for_detection == Ids{3, 3});
+  e.target_parted_frames = {3};  // whole 8 < 3 x 3: too often in parts, the part starts its own
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 0});
+  e.target_parted_frames = {1};
+  t.detection_size = {40, 13};  // 10 of 13 = 77 % inside: below the default 80 %
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 0});
+  t.detection_size = {40, 10};
+  o.lap.containment = 0;  // off
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 0});
+  o.lap.containment = 0.5;
+  r = associate(t, o, &e);
   CHECK(r.instance_for_detection == Ids{3, 3});
   CHECK(r.parted_targets == Ids{3});
   CHECK(r.whole_targets.empty());
