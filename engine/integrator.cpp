@@ -483,18 +483,6 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
 
 namespace {
 
-inline void vote_step(std::int32_t& id, float& weight, std::int32_t observed, float w,
-                      VoteRule rule) {
-  if (observed == id) {
-    weight += w;
-  } else if (weight >= w) {
-    weight -= w;
-  } else {
-    weight = rule == VoteRule::kPaper ? w : w - weight;
-    id = observed;
-  }
-}
-
 // Per-thread changes of voxel counts by id: a flat array over the ids (the table's ids are dense
 // from 1), with a map for ids outside it (negative or implausibly large ids from a foreign map).
 struct CountChanges {
@@ -512,10 +500,6 @@ struct CountChanges {
 };
 
 }  // namespace
-
-void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w, VoteRule rule) {
-  vote_step(id, weight, observed, w, rule);
-}
 
 std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
     const std::vector<LeafSet>& leaves, const SegmentBuffer& voxel_segment,
@@ -538,7 +522,7 @@ std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
           if (observed == 0) continue;
           const std::int32_t before = ids[n];
           const float w = weighting == VoteWeight::kOne ? 1.0f : tsdf_weights[n];
-          vote_step(ids[n], weights[n], observed, w, rule);
+          vote_once(ids[n], weights[n], observed, w, rule);
           if (ids[n] != before) {
             local.add(before, -1);
             local.add(ids[n], 1);

@@ -99,7 +99,17 @@ std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t i
 // Voxels per instance id over the whole map (index = id, size = max id + 1).
 std::vector<std::int64_t> count_instance_voxels(const MapGrids& grids);
 
-// The eq. 1 transition on one voxel's (id, W) pair.
-void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w, VoteRule rule);
+// The eq. 1 transition on one voxel's (id, W) pair. Inline: vote_instances runs it per voxel.
+inline void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w,
+                      VoteRule rule) {
+  if (observed == id) {
+    weight += w;
+  } else if (weight >= w) {
+    weight -= w;
+  } else {
+    weight = rule == VoteRule::kPaper ? w : w - weight;
+    id = observed;
+  }
+}
 
 }  // namespace pvdb
