@@ -28,13 +28,12 @@
 //      it is solved as the rectangular LAP on gains max(0, s - birth_iou), a zero gain reading as
 //      "new instance": a detection whose best pair is taken falls back to its second best.
 //   3. An unmatched detection with at least `containment` (> 0; 0 turns the step off) of its N'_d
-//      voxels in one target that
-//      another detection of the same category matched this frame is a part of that target: the
-//      2D segmenter split one object, or the map holds two objects under one id. History tells
-//      them apart: it joins the target when the target was seen whole (matched with no such
-//      part) in more than parted_ratio times as many frames as in parts; otherwise it starts a new
-//      instance, whose votes let the map separate the two. The frame's whole and parted targets are
-//      reported back.
+//      voxels in one target that another detection of the same category matched this frame is a
+//      part of that target: the 2D segmenter split one object, or the map holds two objects under
+//      one id. History tells them apart: it joins the target when the target was seen whole
+//      (matched with no such part) in more than parted_ratio times as many frames as in parts;
+//      otherwise it starts a new instance, whose votes let the map separate the two. The frame's
+//      whole and parted targets are reported back.
 #include <cstdint>
 #include <map>
 #include <string>
