@@ -5,6 +5,7 @@
 // With --checkpoint-every N it keeps OUT/checkpoint/ (map.vdb + checkpoint.json) from which
 // --resume continues a killed run to the same outputs; --max-voxels stops a runaway map.
 #include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 #include <unistd.h>
@@ -40,6 +41,7 @@ struct ReconstructArgs {
   PointSequenceOptions points;  // --poses, --min-range, --max-range (and --categories)
   int frame_step = 1, max_frames = 0, threads = 0;
   bool skip_bad_frames = false;
+  bool preload = false;  // read every frame before integrating the first
   std::string segmentation = "none", segmentation_dir, categories, label_map;
   std::string mesh_color = "rgb";
   std::string frame_log;
@@ -529,27 +531,37 @@ void run(const ReconstructArgs& a) {
   std::exception_ptr failure;
   const std::size_t in_flight =
       2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
-  tbb::parallel_pipeline(
-      in_flight,
-      tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
-                                          [&](tbb::flow_control& fc) -> std::size_t {
-                                            if (!stop_reading && next_to_read < indices.size())
-                                              return next_to_read++;
-                                            fc.stop();
-                                            return 0;
-                                          }) &
-          tbb::make_filter<std::size_t, std::shared_ptr<ReadFrame>>(tbb::filter_mode::parallel,
-                                                                    read_frame) &
-          tbb::make_filter<std::shared_ptr<ReadFrame>, void>(
-              tbb::filter_mode::serial_in_order, [&](const std::shared_ptr<ReadFrame>& f) {
-                if (failure) return;
-                try {
-                  integrate_frame(*f);
-                } catch (...) {
-                  failure = std::current_exception();
-                  stop_reading = true;
-                }
-              }));
+  if (a.preload) {
+    std::vector<std::shared_ptr<ReadFrame>> frames(indices.size() - first);
+    tbb::parallel_for(first, indices.size(),
+                      [&](std::size_t n) { frames[n - first] = read_frame(n); });
+    for (std::shared_ptr<ReadFrame>& f : frames) {
+      integrate_frame(*f);
+      f.reset();
+    }
+  } else {
+    tbb::parallel_pipeline(
+        in_flight,
+        tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
+                                            [&](tbb::flow_control& fc) -> std::size_t {
+                                              if (!stop_reading && next_to_read < indices.size())
+                                                return next_to_read++;
+                                              fc.stop();
+                                              return 0;
+                                            }) &
+            tbb::make_filter<std::size_t, std::shared_ptr<ReadFrame>>(tbb::filter_mode::parallel,
+                                                                      read_frame) &
+            tbb::make_filter<std::shared_ptr<ReadFrame>, void>(
+                tbb::filter_mode::serial_in_order, [&](const std::shared_ptr<ReadFrame>& f) {
+                  if (failure) return;
+                  try {
+                    integrate_frame(*f);
+                  } catch (...) {
+                    failure = std::current_exception();
+                    stop_reading = true;
+                  }
+                }));
+  }
   if (failure) std::rethrow_exception(failure);
   if (progress) std::fprintf(stderr, "\n");
   if (integrated == 0) throw InputError(a.sequence, "no frame could be integrated");
@@ -585,6 +597,7 @@ void run(const ReconstructArgs& a) {
         {"segmentation", a.segmentation},
         {"frame_step", a.frame_step},
         {"threads", a.threads},
+        {"preloaded", a.preload},
         {"frames",
          {{"in_sequence", input.size()},
           {"selected", indices.size()},
@@ -676,6 +689,9 @@ void add_reconstruct_command(CLI::App& app) {
   cmd->add_option("--max-frames", args->max_frames, "Stop after this many frames (0 = all)");
   cmd->add_option("--threads", args->threads, "Worker threads (0 = all cores)");
   cmd->add_flag("--skip-bad-frames", args->skip_bad_frames, "Warn and skip unreadable frames instead of failing");
+  cmd->add_flag("--preload", args->preload,
+                "Read and decode every frame before integrating (to time integration alone, as "
+                "benchmarks of other libraries do; memory grows with the frames)");
   cmd->add_option("--segmentation", args->segmentation,
                   "none | panoptic | scannet-gt (images) | points (scans' per-point labels)");
   cmd->add_option("--segmentation-dir", args->segmentation_dir, "COCO panoptic directory (default SEQUENCE/panoptic)");

@@ -155,6 +155,19 @@ TEST_CASE(
   CHECK(read_text(one.out / "mesh.ply") == read_text(room_run("cli_out_basic").out / "mesh.ply"));
 }
 
+TEST_CASE("reconstruct --preload: every frame read first, the same map and mesh as the pipeline") {
+  const Run& preloaded = room_run("cli_out_preload", "--threads 2 --preload");
+  const Run& pipelined = room_run("cli_out_t2", "--threads 2");
+  REQUIRE(preloaded.result.exit_code == 0);
+  REQUIRE(pipelined.result.exit_code == 0);
+  CHECK(read_text(preloaded.out / "mesh.ply") == read_text(pipelined.out / "mesh.ply"));
+  CHECK(read_text(preloaded.out / "map.vdb") == read_text(pipelined.out / "map.vdb"));
+  const json report = read_json(preloaded.out / "report.json");
+  CHECK(report["preloaded"] == true);
+  CHECK(read_json(pipelined.out / "report.json")["preloaded"] == false);
+  CHECK(report["frames"]["integrated"] == 10);
+}
+
 TEST_CASE("mesh and info commands on a saved map") {
   const Run& run = room_run("cli_out_basic");
   REQUIRE(run.result.exit_code == 0);
