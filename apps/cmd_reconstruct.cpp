@@ -140,6 +140,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--merge", o.merge_instances},
           {"--merge-margin", o.merge.union_margin},
           {"--merge-min-frames", o.merge.min_matched_frames},
+          {"--absorb-fragments", o.absorb_fragments},
           {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
           {"--lap-union", as.lap.known_union ? "known" : "all"},
           {"mapper", o.to_json()}};
@@ -568,6 +569,7 @@ void run(const ReconstructArgs& a) {
   const double loop_s = earlier_loop_s + seconds_since(t_loop);
   if (!a.frame_log.empty()) write_text_atomically(a.frame_log, frame_log);
 
+  const int absorbed = mapper.finish();
   auto t0 = std::chrono::steady_clock::now();
   const Mesh mesh = mapper.mesh(mesh_color);
   const double mesh_ms = seconds_since(t0) * 1000;
@@ -615,7 +617,8 @@ void run(const ReconstructArgs& a) {
                std::max<std::size_t>(1, mapper.leaf_count() * 512)},
           // As listed in instances.json (ids that own voxels, and merged ones); every id issued.
           {"instances", listed_instances},
-          {"instance_ids_issued", mapper.instances().size()}}},
+          {"instance_ids_issued", mapper.instances().size()},
+          {"fragments_absorbed", absorbed}}},
         {"mesh", {{"vertices", mesh.vertices.size()}, {"faces", mesh.faces.size()}}},
         {"timings_ms_per_frame",
          {{"read", read_ms * k},

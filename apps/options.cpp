@@ -53,6 +53,10 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
   cmd.add_option("--merge-min-frames", base.merge.min_matched_frames,
                  "merging: frames each instance must have been matched in")
       ->capture_default_str();
+  cmd.add_option("--absorb-fragments", base.absorb_fragments,
+                 "lap: after the last frame, merge each instance no later frame matched into the "
+                 "instance of its class it touches most")
+      ->capture_default_str();
   cmd.add_option("--merge", merge, "Online merging of instances: auto (on for lap) | on | off")
       ->capture_default_str();
   cmd.add_option("--vote-weight", vote_weight,

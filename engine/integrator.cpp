@@ -562,6 +562,41 @@ std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t i
   return relabelled;
 }
 
+std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(
+    const MapGrids& grids, const std::vector<char>& of) {
+  using Contacts = std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t>;
+  const auto flagged = [&of](std::int32_t id) {
+    return id > 0 && static_cast<std::size_t>(id) < of.size() && of[id];
+  };
+  const openvdb::Int32Tree& tree = grids.instance->tree();
+  std::vector<const openvdb::Int32Tree::LeafNodeType*> leaves;
+  for (auto it = tree.cbeginLeaf(); it; ++it) leaves.push_back(&*it);
+  tbb::enumerable_thread_specific<Contacts> local;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
+    Contacts& contacts = local.local();
+    openvdb::tree::ValueAccessor<const openvdb::Int32Tree> accessor(tree);
+    for (std::size_t li = range.begin(); li != range.end(); ++li) {
+      const auto& leaf = *leaves[li];
+      const std::int32_t* ids = leaf.buffer().data();
+      for (int n = 0; n < kLeafVoxels; ++n) {
+        if (!flagged(ids[n])) continue;
+        const openvdb::Coord c = leaf.offsetToGlobalCoord(n);
+        for (int axis = 0; axis < 3; ++axis)
+          for (int step : {-1, 1}) {
+            openvdb::Coord q = c;
+            q[axis] += step;
+            const std::int32_t other = accessor.getValue(q);
+            if (other > 0 && other != ids[n]) ++contacts[{ids[n], other}];
+          }
+      }
+    }
+  });
+  Contacts all;  // integer sums: independent of the split
+  for (const Contacts& c : local)
+    for (const auto& [pair, count] : c) all[pair] += count;
+  return all;
+}
+
 std::vector<std::int64_t> count_instance_voxels(const MapGrids& grids) {
   std::vector<std::int64_t> counts(1, 0);
   for (auto it = grids.instance->tree().cbeginValueOn(); it; ++it) {

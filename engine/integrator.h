@@ -96,6 +96,12 @@ std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
 // over the instance grid's leaves. Returns the number of voxels relabelled.
 std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into);
 
+// Face contacts of the ids flagged in `of` (index = id; ids beyond it unflagged): for each voxel
+// holding a flagged id and each of its 6 neighbours holding another positive id, one count for
+// (id, neighbour's id). Exact for any thread count.
+std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(
+    const MapGrids& grids, const std::vector<char>& of);
+
 // Voxels per instance id over the whole map (index = id, size = max id + 1).
 std::vector<std::int64_t> count_instance_voxels(const MapGrids& grids);
 

@@ -69,6 +69,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"lap_parted_ratio", association.lap.parted_ratio},
           {"lap_union", association.lap.known_union ? "known" : "all"},
           {"merge_instances", merge_instances},
+          {"absorb_fragments", absorb_fragments},
           {"vote_weight", tsdf_vote_weight ? "tsdf" : "one"},
           {"label_band", label_band},
           {"min_segment_pixels", min_segment_pixels},
@@ -221,6 +222,32 @@ Mapper::Mapper(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Mapper::~Mapper() = default;
 Mapper::Mapper(Mapper&&) noexcept = default;
 Mapper& Mapper::operator=(Mapper&&) noexcept = default;
+
+int Mapper::absorb_fragments() {
+  Impl& m = *impl_;
+  if (m.options.association.method != association::Method::kLap) return 0;
+  std::vector<char> fragment(m.instances.size() + 1, 0);
+  for (const InstanceRecord& r : m.instances.records())
+    fragment[r.id] =
+        r.is_thing && r.merged_into == 0 && r.voxels > 0 && r.whole_frames + r.parted_frames == 0;
+  // Per fragment: (contacts, host id) of the best host; pairs come sorted, so ties keep the lower.
+  std::map<std::int32_t, std::pair<std::int64_t, std::int32_t>> host;
+  for (const auto& [pair, contacts] : instance_contacts(m.grids, fragment)) {
+    const auto [id, other] = pair;
+    const InstanceRecord* h = m.instances.find(other);
+    if (h == nullptr || !h->is_thing || h->merged_into != 0 || fragment[other]) continue;
+    if (m.instances.class_of(id, 0.0) != m.instances.class_of(other, 0.0)) continue;
+    auto& best = host[id];
+    if (contacts > best.first) best = {contacts, other};
+  }
+  for (const auto& [id, best] : host) {
+    relabel_instance(m.grids, id, best.second);
+    m.instances.merge(id, best.second);
+  }
+  return static_cast<int>(host.size());
+}
+
+int Mapper::finish() { return impl_->options.absorb_fragments ? absorb_fragments() : 0; }
 
 const MapperOptions& Mapper::options() const { return impl_->options; }
 const InstanceTable& Mapper::instances() const { return impl_->instances; }

@@ -44,6 +44,7 @@ struct MapperOptions {
   association::OutlierOptions outliers;  // of detection voxels, before association
   // Online merging of map instances that detections keep covering together (same class).
   bool merge_instances = true;
+  bool absorb_fragments = true;  // gated LAP: finish() runs absorb_fragments()
   association::MergeOptions merge;
   int min_segment_pixels =
       25;  // full-resolution pixels (counted as pixels x scale^2 after scaling)
@@ -97,6 +98,15 @@ class Mapper {
   // Integrates one scan. Throws std::invalid_argument for a non-finite pose or a segmentation
   // whose length differs from the points'. Non-finite points and points at the origin are skipped.
   FrameStats integrate(const PointFrameInput& frame);
+
+  // Gated LAP only (the other methods count no matched frames; 0 there): merges each thing
+  // instance that no frame matched after the one that created it (a fragment, mostly of a 2D
+  // split of an object another id holds) into the instance of its class that its voxels touch
+  // most (face contacts, ties to the lower id); a fragment touching none stays. Returns how many.
+  int absorb_fragments();
+  // After the last frame: absorb_fragments() when options().absorb_fragments; returns how many.
+  // reconstruct and the Python module's finish() call it before writing the mesh and map.
+  int finish();
 
   // Mesh of the observed surface: vertex colour by `color`, instance ids, labels (instance class).
   Mesh mesh(MeshColor color = MeshColor::kRgb) const;

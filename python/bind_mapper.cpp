@@ -243,6 +243,16 @@ void bind_mapper(py::module_& m) {
           },
           py::arg("color") = "rgb", "The observed surface; vertex colour rgb | semantic | instance")
       .def(
+          "finish",
+          [](MapperHandle& self) {
+            py::gil_scoped_release unlocked;
+            const std::lock_guard<std::mutex> guard(self.lock);
+            return self.mapper.finish();
+          },
+          "After the last frame, as reconstruct does: with absorb_fragments (lap), each instance "
+          "no later frame matched joins the instance of its class it touches most. Returns how "
+          "many")
+      .def(
           "instances",
           [](const MapperHandle& self) {
             const py::object table = json_object(self.mapper.instances_json().dump());

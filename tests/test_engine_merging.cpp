@@ -1,6 +1,7 @@
 // Online instance merging through the Mapper: an object whose two halves were first seen apart
 // (so they got two ids) and then seen whole ends with one id holding the summed votes; the
-// merge is recorded and the result is the same for 1 and 2 threads.
+// merge is recorded and the result is the same for 1 and 2 threads. After the last frame, a
+// fragment no later frame matched joins the instance of its class it touches.
 #include <tbb/global_control.h>
 #include <unistd.h>
 
@@ -8,6 +9,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "engine/integrator.h"
 #include "engine/mapper.h"
 #include "grids/map_file.h"
 #include "map_compare.h"
@@ -43,7 +45,80 @@ Mapper run_sofa(bool merge) {
   return mapper;
 }
 
+// A sofa-sized box whose right half (from column 80) shows void except in frame 6, where it is a
+// second detection of `right_category`: a new id seen in that frame only.
+Mapper run_fragment(int right_category, bool absorb) {
+  const std::vector<Primitive> scene{{Primitive::kBox, {-0.4, -0.25, 1.5}, {0.4, 0.25, 1.8}, 1}};
+  MapperOptions o = panoptic_options();
+  o.absorb_fragments = absorb;
+  Mapper mapper(o);
+  for (int i = 0; i < 10; ++i) {
+    std::vector<Labelled> labelled{{1, thing(kSofa)}};
+    if (i == 6) labelled.push_back({-1, thing(right_category)});
+    integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, labelled,
+                       [i](cv::Mat& index, const cv::Mat&) {
+                         cv::Mat right = index.colRange(80, index.cols);
+                         right.setTo(i == 6 ? 1 : -1, right == 0);
+                       });
+  }
+  return mapper;
+}
+
 }  // namespace
+
+TEST_CASE("instance contacts count face neighbours of the flagged ids", "[panoptic][fragments]") {
+  MapSettings settings;
+  settings.with_color = false;
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    MapGrids grids = MapGrids::create(settings);
+    auto& ids = grids.instance->tree();
+    // Id 5 at (0,0,0) and (1,0,0); id 7 at (2,0,0) and (0,1,0); id 9 across a leaf border at
+    // (-1,0,0); id 3 far away at (20,20,20), touching nothing.
+    ids.setValue({0, 0, 0}, 5);
+    ids.setValue({1, 0, 0}, 5);
+    ids.setValue({2, 0, 0}, 7);
+    ids.setValue({0, 1, 0}, 7);
+    ids.setValue({-1, 0, 0}, 9);
+    ids.setValue({20, 20, 20}, 3);
+    std::vector<char> of(10, 0);
+    of[5] = of[3] = 1;
+    using Contacts = std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t>;
+    // (0,0,0) touches 7 above and 9 behind; (1,0,0) touches 7 ahead.
+    CHECK(instance_contacts(grids, of) == Contacts{{{5, 7}, 2}, {{5, 9}, 1}});
+    of.assign(10, 0);
+    of[7] = 1;
+    CHECK(instance_contacts(grids, of) == Contacts{{{7, 5}, 2}});
+  }
+}
+
+TEST_CASE("a fragment no later frame matched joins the instance of its class it touches",
+          "[panoptic][fragments]") {
+  const Eigen::Vector3d left(-0.2, 0, 1.5), right(0.2, 0, 1.5);
+  {
+    Mapper kept = run_fragment(kSofa, false);
+    REQUIRE(kept.sample(left).instance == 1);
+    REQUIRE(kept.sample(right).instance == 2);  // born in frame 6, never matched again
+    CHECK(kept.instances().find(2)->whole_frames == 0);
+  }
+  Mapper mapper = run_fragment(kSofa, true);
+  const std::int64_t left_voxels = mapper.instances().find(1)->voxels;
+  const std::int64_t right_voxels = mapper.instances().find(2)->voxels;
+  REQUIRE(right_voxels > 100);
+  CHECK(mapper.absorb_fragments() == 1);
+  CHECK(mapper.sample(right).instance == 1);
+  CHECK(mapper.instances().find(2)->merged_into == 1);
+  CHECK(mapper.instances().find(1)->voxels == left_voxels + right_voxels);
+  CHECK(mapper.absorb_fragments() == 0);  // nothing left to absorb
+  // Another class is another object: it stays.
+  Mapper other = run_fragment(kTable, true);
+  CHECK(other.absorb_fragments() == 0);
+  CHECK(other.sample(right).instance == 2);
+  // The other methods count no matched frames: nothing is a fragment to them.
+  MapperOptions o = panoptic_options();
+  o.association.method = association::Method::kGreedy;
+  CHECK(Mapper(o).absorb_fragments() == 0);
+}
 
 TEST_CASE("two ids of one object first seen apart merge into one with the summed votes",
           "[panoptic][merge]") {
