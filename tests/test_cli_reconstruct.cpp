@@ -50,6 +50,14 @@ const Run& room_run(const std::string& name, const std::string& extra = "") {
   return it->second;
 }
 
+// Both runs succeeded with byte-identical mesh.ply and map.vdb.
+void check_same_outputs(const Run& a, const Run& b) {
+  REQUIRE(a.result.exit_code == 0);
+  REQUIRE(b.result.exit_code == 0);
+  CHECK(read_text(a.out / "mesh.ply") == read_text(b.out / "mesh.ply"));
+  CHECK(read_text(a.out / "map.vdb") == read_text(b.out / "map.vdb"));
+}
+
 // Unsigned distance from p to the nearest surface of the room scene.
 double scene_distance(const Eigen::Vector3d& p) {
   double best = 1e9;
@@ -145,10 +153,7 @@ TEST_CASE(
     "reconstruct: --threads 1 and --threads 2 give byte-identical meshes and maps (the .vdb too)") {
   const Run& one = room_run("cli_out_t1", "--threads 1");
   const Run& two = room_run("cli_out_t2", "--threads 2");
-  REQUIRE(one.result.exit_code == 0);
-  REQUIRE(two.result.exit_code == 0);
-  CHECK(read_text(one.out / "mesh.ply") == read_text(two.out / "mesh.ply"));
-  CHECK(read_text(one.out / "map.vdb") == read_text(two.out / "map.vdb"));
+  check_same_outputs(one, two);
   const json a = read_json(one.out / "report.json"), b = read_json(two.out / "report.json");
   CHECK(a["map"]["observed_voxels"] == b["map"]["observed_voxels"]);
   CHECK(a["map"]["leaves"] == b["map"]["leaves"]);
@@ -158,10 +163,7 @@ TEST_CASE(
 TEST_CASE("reconstruct --preload: every frame read first, the same map and mesh as the pipeline") {
   const Run& preloaded = room_run("cli_out_preload", "--threads 2 --preload");
   const Run& pipelined = room_run("cli_out_t2", "--threads 2");
-  REQUIRE(preloaded.result.exit_code == 0);
-  REQUIRE(pipelined.result.exit_code == 0);
-  CHECK(read_text(preloaded.out / "mesh.ply") == read_text(pipelined.out / "mesh.ply"));
-  CHECK(read_text(preloaded.out / "map.vdb") == read_text(pipelined.out / "map.vdb"));
+  check_same_outputs(preloaded, pipelined);
   const json report = read_json(preloaded.out / "report.json");
   CHECK(report["preloaded"] == true);
   CHECK(read_json(pipelined.out / "report.json")["preloaded"] == false);
