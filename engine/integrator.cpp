@@ -546,20 +546,27 @@ std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
   return out;
 }
 
-std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into) {
+std::int64_t relabel_instances(MapGrids& grids, const std::vector<std::int32_t>& into) {
   openvdb::tree::LeafManager<openvdb::Int32Tree> leaves(grids.instance->tree());
   std::atomic<std::int64_t> relabelled{0};
+  const auto size = static_cast<std::int32_t>(into.size());
   leaves.foreach ([&](openvdb::Int32Tree::LeafNodeType& leaf, std::size_t) {
     std::int64_t here = 0;
     std::int32_t* ids = leaf.buffer().data();
     for (int n = 0; n < kLeafVoxels; ++n)
-      if (ids[n] == from) {
-        ids[n] = into;
+      if (ids[n] > 0 && ids[n] < size && into[ids[n]] != 0) {
+        ids[n] = into[ids[n]];
         ++here;
       }
     relabelled += here;
   });
   return relabelled;
+}
+
+std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into) {
+  std::vector<std::int32_t> table(static_cast<std::size_t>(from) + 1, 0);
+  table[from] = into;
+  return relabel_instances(grids, table);
 }
 
 std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(

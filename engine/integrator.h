@@ -92,8 +92,11 @@ std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
     const LabelledMasks& labelled, const std::vector<std::int32_t>& instance_of_segment,
     VoteWeight weighting, VoteRule rule);
 
-// Gives every voxel of instance `from` the id `into` (instance weights kept), in one parallel pass
-// over the instance grid's leaves. Returns the number of voxels relabelled.
+// Gives every voxel holding an id i with 0 < i < into.size() and into[i] != 0 the id into[i]
+// (instance weights kept), in one parallel pass over the instance grid's leaves. Returns the
+// number of voxels relabelled.
+std::int64_t relabel_instances(MapGrids& grids, const std::vector<std::int32_t>& into);
+// The same for one instance `from` (> 0).
 std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into);
 
 // Face contacts of the ids flagged in `of` (index = id; ids beyond it unflagged): for each voxel

@@ -240,10 +240,13 @@ int Mapper::absorb_fragments() {
     auto& best = host[id];
     if (contacts > best.first) best = {contacts, other};
   }
+  // One pass over the leaves for all fragments (hosts are never fragments: no chains).
+  std::vector<std::int32_t> into(fragment.size(), 0);
   for (const auto& [id, best] : host) {
-    relabel_instance(m.grids, id, best.second);
+    into[id] = best.second;
     m.instances.merge(id, best.second);
   }
+  if (!host.empty()) relabel_instances(m.grids, into);
   return static_cast<int>(host.size());
 }
 
