@@ -87,6 +87,7 @@ struct Mapper::Impl {
   cv::Mat depth_scratch;  // the clipped depth of the current frame, reused across frames
   SegmentBuffer segment_scratch;  // pass 1's voxel segments, lent from frame to frame
   cv::Mat segment_scratch_image;  // the frame's segment ids on the integration grid
+  PointBand point_band_scratch;   // the point front end's band, reused across frames
 
   explicit Impl(const MapperOptions& o) : options(o) {
     MapSettings s;
@@ -406,21 +407,23 @@ FrameStats Mapper::integrate(const PointFrameInput& in) {
   po.carve = o.carve;
   po.label_band = static_cast<float>(o.label_band);
   po.weighting = o.point_weighting;
-  const PointBand band = point_band(frame, m.grids, po);
+  PointBand& band = m.point_band_scratch;
+  point_band(frame, m.grids, po, band);
   std::vector<openvdb::Coord> created;
   const std::vector<LeafSet> leaves = m.grids.touch_leaves(band.origins, &created);
   stats.band_leaves = leaves.size();
   stats.band_ms = ms_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  IntegrationResult pass1 =
-      integrate_points(m.grids, leaves, band, frame, po, seg ? &labels : nullptr);
+  IntegrationResult pass1 = integrate_points(m.grids, leaves, band, frame, po,
+                                             seg ? &labels : nullptr, std::move(m.segment_scratch));
   stats.integrate_ms = ms_since(t0);
   if (seg)
     associate_and_vote(m, leaves, pass1,
                        {&seg->segments, &labels, &points_of_segment,
                         static_cast<double>(o.min_segment_points), in.frame_number},
                        stats);
+  m.segment_scratch = std::move(pass1.voxel_segment);
   stats.band_leaves -= m.grids.prune_unobserved(created);
   return stats;
 }

@@ -1,12 +1,15 @@
 #include "engine/point_integrator.h"
 
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_sort.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <stdexcept>
+#include <string>
+#include <utility>
 
 #include "engine/leaf_cells.h"
 
@@ -18,32 +21,222 @@ using detail::kLeafDim;
 using detail::kLeafVoxels;
 using openvdb::Coord;
 
-// Points per band task: fixed, so the pairs come out the same for any thread count.
+// Points per band task and elements per radix-sort block: fixed, so the pairs and their order
+// come out the same for any thread count.
 constexpr std::size_t kChunk = 2048;
+constexpr std::size_t kBlock = std::size_t{1} << 15;
+constexpr int kDigitBits = 11;
+constexpr std::size_t kDigits = std::size_t{1} << kDigitBits;
+constexpr std::size_t kPrefetch = 8;  // pairs ahead of the one being applied
 
-// One ray crossing one leaf cell.
-struct LeafPoint {
-  std::uint64_t key;
-  std::uint32_t point;
-  bool operator<(const LeafPoint& o) const { return key != o.key ? key < o.key : point < o.point; }
-  bool operator==(const LeafPoint& o) const { return key == o.key && point == o.point; }
+// The voxel (0 .. 7) of a leaf at offset x (voxels) from its lower faces; floor without libm.
+inline int leaf_voxel(double x) {
+  const int i = static_cast<int>(x);
+  return std::clamp(i - (x < i ? 1 : 0), 0, kLeafDim - 1);
+}
+
+int bits_for(std::uint64_t values) {  // bits that hold 0 .. values - 1
+  int bits = 0;
+  while (bits < 64 && (std::uint64_t{1} << bits) < values) ++bits;
+  return bits;
+}
+
+// Sorts `a` by bits [low, low + bits) of each element, stably (LSD radix, kDigitBits a pass,
+// parallel over fixed blocks); `tmp` and `hist` are scratch. The result ends up in `a`.
+void radix_sort(std::vector<std::uint64_t>& a, std::vector<std::uint64_t>& tmp,
+                std::vector<std::uint32_t>& hist, int low, int bits) {
+  const std::size_t n = a.size();
+  const std::size_t blocks = (n + kBlock - 1) / kBlock;
+  tmp.resize(n);
+  hist.resize(blocks * kDigits);
+  for (int shift = low; shift < low + bits; shift += kDigitBits) {
+    const std::uint64_t mask = (std::uint64_t{1} << std::min(kDigitBits, low + bits - shift)) - 1;
+    tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t b) {
+      std::uint32_t* h = hist.data() + b * kDigits;
+      std::fill_n(h, kDigits, 0u);
+      for (std::size_t i = b * kBlock; i < std::min(n, (b + 1) * kBlock); ++i)
+        ++h[(a[i] >> shift) & mask];
+    });
+    std::uint32_t running = 0;  // offsets: digit-major, block-minor, so the sort is stable
+    for (std::size_t d = 0; d <= mask; ++d)
+      for (std::size_t b = 0; b < blocks; ++b) {
+        const std::uint32_t count = hist[b * kDigits + d];
+        hist[b * kDigits + d] = running;
+        running += count;
+      }
+    tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t b) {
+      std::uint32_t* h = hist.data() + b * kDigits;
+      for (std::size_t i = b * kBlock; i < std::min(n, (b + 1) * kBlock); ++i)
+        tmp[h[(a[i] >> shift) & mask]++] = a[i];
+    });
+    a.swap(tmp);
+  }
+}
+
+// The frame's leaf cells, packed: (x, y, z) relative to the lowest cell, bit fields that sort like
+// the cell's coordinates, above `point_bits` bits of point index.
+struct CellPacking {
+  Coord lowest;
+  int y_bits = 0, z_bits = 0, key_bits = 0, point_bits = 0;
+  std::uint64_t pack(const Coord& c, std::uint32_t point) const {
+    const auto x = static_cast<std::uint64_t>(c.x() - lowest.x());
+    const auto y = static_cast<std::uint64_t>(c.y() - lowest.y());
+    const auto z = static_cast<std::uint64_t>(c.z() - lowest.z());
+    return (((((x << y_bits) | y) << z_bits) | z) << point_bits) | point;
+  }
+  Coord cell(std::uint64_t key) const {  // key = pair >> point_bits
+    const std::uint64_t z = key & ((std::uint64_t{1} << z_bits) - 1);
+    const std::uint64_t y = (key >> z_bits) & ((std::uint64_t{1} << y_bits) - 1);
+    const std::uint64_t x = key >> (z_bits + y_bits);
+    return Coord(lowest.x() + static_cast<int>(x), lowest.y() + static_cast<int>(y),
+                 lowest.z() + static_cast<int>(z));
+  }
 };
 
-// A point's ray in voxel-index space: unit direction, range d, band [near, far] along it.
-struct Ray {
-  Eigen::Vector3d dir;
-  double range, near, far;
+// The packing for every cell within reach of the frame: the sensor, and each point + truncation.
+CellPacking packing_of(const PointFrame& frame, double vs, double trunc_q) {
+  using Box = std::pair<Eigen::Vector3d, Eigen::Vector3d>;
+  const Eigen::Vector3d o = frame.origin / vs;
+  const Box box = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, frame.points.size(), kChunk), Box{o, o},
+      [&](const tbb::blocked_range<std::size_t>& r, Box b) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) {
+          const Eigen::Vector3d q = frame.points[i] / vs;
+          b.first = b.first.cwiseMin(q);
+          b.second = b.second.cwiseMax(q);
+        }
+        return b;
+      },
+      [](const Box& a, const Box& b) {
+        return Box{a.first.cwiseMin(b.first), a.second.cwiseMax(b.second)};
+      });
+  const Eigen::Vector3d margin = Eigen::Vector3d::Constant(trunc_q + 1);
+  const Coord lo = detail::leaf_of(box.first - margin), hi = detail::leaf_of(box.second + margin);
+  CellPacking p;
+  p.lowest = lo;
+  const int x_bits = bits_for(static_cast<std::uint64_t>(hi.x() - lo.x()) + 1);
+  p.y_bits = bits_for(static_cast<std::uint64_t>(hi.y() - lo.y()) + 1);
+  p.z_bits = bits_for(static_cast<std::uint64_t>(hi.z() - lo.z()) + 1);
+  p.key_bits = x_bits + p.y_bits + p.z_bits;
+  p.point_bits = bits_for(frame.points.size());
+  if (p.key_bits + p.point_bits > 64)
+    throw std::invalid_argument("point frame spans too many leaves (" + std::to_string(p.key_bits) +
+                                " key bits)");
+  return p;
+}
+
+// What pass 1 needs of the frame and the options, in voxel units where not said.
+struct PassConstants {
+  double org[3];  // sensor origin
+  double vs, trunc_q;
+  float trunc, label_band, epsilon, max_weight;  // metres (weights: counts)
+  bool carve;
+  PointWeighting weighting;
 };
 
-Ray ray_of(const Eigen::Vector3d& point_q, const Eigen::Vector3d& origin_q, double trunc_q,
-           bool carve) {
-  const Eigen::Vector3d v = point_q - origin_q;
-  Ray r;
-  r.range = v.norm();
-  r.dir = v / r.range;
-  r.near = carve ? 0.0 : std::max(r.range - trunc_q, 0.0);
-  r.far = r.range + trunc_q;
-  return r;
+// A frame's observations of one leaf, per voxel: sums of w and w * sdf, which voxels have any,
+// and the segment of the point nearest to the surface. Entries are reset as they are applied.
+struct LeafSums {
+  float w[kLeafVoxels], wsdf[kLeafVoxels], best_abs[kLeafVoxels];
+  std::int32_t best_segment[kLeafVoxels];
+  std::uint64_t touched[kMaskWords];
+  LeafSums() {
+    std::fill_n(w, kLeafVoxels, 0.0f);
+    std::fill_n(wsdf, kLeafVoxels, 0.0f);
+    std::fill_n(best_abs, kLeafVoxels, std::numeric_limits<float>::infinity());
+    std::fill_n(touched, kMaskWords, 0);
+  }
+};
+
+// Adds one ray's observations of the voxels of the leaf at `o` to `sums`: the part of its segment
+// inside the leaf's box, walked voxel by voxel (3D DDA), the sdf of each voxel centre kept up
+// along the walk. Templated on the options the inner loop tests.
+template <bool kCarve, bool kConstant, bool kLabels>
+void add_ray(const PassConstants& c, const Coord& o, const PointRay& r, std::int32_t segment,
+             LeafSums& sums) {
+  const double lo[3] = {o.x() - 0.5, o.y() - 0.5, o.z() - 0.5};
+  double t_in = kCarve ? 0.0 : std::max(r.range - c.trunc_q, 0.0), t_out = r.range + c.trunc_q;
+  for (int a = 0; a < 3; ++a) {  // slab clipping
+    if (std::isinf(r.inv[a])) {
+      if (c.org[a] < lo[a] || c.org[a] > lo[a] + kLeafDim) return;
+      continue;
+    }
+    double t0 = (lo[a] - c.org[a]) * r.inv[a], t1 = (lo[a] + kLeafDim - c.org[a]) * r.inv[a];
+    if (t0 > t1) std::swap(t0, t1);
+    t_in = std::max(t_in, t0);
+    t_out = std::min(t_out, t1);
+  }
+  if (t_in > t_out) return;
+  int cell[3], step[3], n_step[3];
+  double t_max[3], t_delta[3], along = 0;
+  for (int a = 0; a < 3; ++a) {
+    cell[a] = leaf_voxel(c.org[a] + r.dir[a] * t_in - lo[a]);
+    step[a] = r.dir[a] > 0 ? 1 : (r.dir[a] < 0 ? -1 : 0);
+    n_step[a] = step[a] << (6 - 3 * a);
+    t_delta[a] = std::abs(r.inv[a]);
+    t_max[a] = step[a] == 0 ? std::numeric_limits<double>::infinity()
+                            : (lo[a] + cell[a] + (step[a] > 0 ? 1.0 : 0.0) - c.org[a]) * r.inv[a];
+    along += (lo[a] + 0.5 + cell[a] - c.org[a]) * r.dir[a];
+  }
+  // Stepping along axis a moves the voxel centre |dir[a]| further along the ray.
+  const double d_along[3] = {std::abs(r.dir[0]), std::abs(r.dir[1]), std::abs(r.dir[2])};
+  double sdf_q = r.range - along;
+  int n = (cell[0] << 6) | (cell[1] << 3) | cell[2];
+  const float trunc = c.trunc;
+  for (;;) {
+    const float sdf = static_cast<float>(sdf_q * c.vs);
+    if (sdf >= -trunc && (kCarve || sdf <= trunc)) {
+      const float w = kConstant ? 1.0f : point_weight(c.weighting, sdf, trunc, c.epsilon);
+      if (kConstant || w > 0) {
+        sums.w[n] += w;
+        sums.wsdf[n] += w * std::min(sdf, trunc);
+        sums.touched[n >> 6] |= std::uint64_t{1} << (n & 63);
+        if (kLabels && std::abs(sdf) < c.label_band && std::abs(sdf) < sums.best_abs[n]) {
+          sums.best_abs[n] = std::abs(sdf);
+          sums.best_segment[n] = segment;
+        }
+      }
+    }
+    // The axis of the nearest face, without branches (the choice is as good as random).
+    const int a01 = static_cast<int>(t_max[1] < t_max[0]);
+    const double t01 = std::min(t_max[1], t_max[0]);
+    const int a = t_max[2] < t01 ? 2 : a01;
+    if (std::min(t_max[2], t01) > t_out) return;
+    cell[a] += step[a];
+    if (static_cast<unsigned>(cell[a]) >= static_cast<unsigned>(kLeafDim)) return;
+    t_max[a] += t_delta[a];
+    n += n_step[a];
+    sdf_q -= d_along[a];
+  }
+}
+
+// Every pair of leaf `li`: its rays' observations summed into `sums`.
+template <bool kCarve, bool kConstant, bool kLabels>
+void add_leaf_rays(const PassConstants& c, const PointBand& band, std::size_t li, const Coord& o,
+                   const PointLabelPass* labels, LeafSums& sums) {
+  const std::uint32_t end = band.first[li + 1];
+  for (std::uint32_t k = band.first[li]; k < end; ++k) {
+    // A leaf's points are far apart in the scan's order: fetch the rays a few pairs ahead.
+    if (k + kPrefetch < band.points.size())
+      __builtin_prefetch(&band.rays[band.points[k + kPrefetch]]);
+    const std::uint32_t i = band.points[k];
+    add_ray<kCarve, kConstant, kLabels>(c, o, band.rays[i],
+                                        kLabels ? (*labels->segment_of_point)[i] : -1, sums);
+  }
+}
+
+using AddLeafRays = void (*)(const PassConstants&, const PointBand&, std::size_t, const Coord&,
+                             const PointLabelPass*, LeafSums&);
+
+template <bool kCarve, bool kConstant>
+AddLeafRays pick(bool with_labels) {
+  return with_labels ? &add_leaf_rays<kCarve, kConstant, true>
+                     : &add_leaf_rays<kCarve, kConstant, false>;
+}
+
+AddLeafRays pick(bool carve, bool constant, bool with_labels) {
+  if (carve) return constant ? pick<true, true>(with_labels) : pick<true, false>(with_labels);
+  return constant ? pick<false, true>(with_labels) : pick<false, false>(with_labels);
 }
 
 }  // namespace
@@ -54,142 +247,144 @@ float point_weight(PointWeighting weighting, float sdf, float truncation, float 
   return std::max(0.0f, (truncation + sdf) / (truncation - epsilon));
 }
 
-PointBand point_band(const PointFrame& frame, const MapGrids& grids,
-                     const PointIntegrationOptions& options) {
+void point_band(const PointFrame& frame, const MapGrids& grids,
+                const PointIntegrationOptions& options, PointBand& band) {
   const double vs = grids.settings.voxel_size;
   const double trunc_q = grids.settings.truncation / vs;
   const Eigen::Vector3d origin_q = frame.origin / vs;
   const std::size_t n = frame.points.size();
   const std::size_t chunks = (n + kChunk - 1) / kChunk;
-  std::vector<std::vector<LeafPoint>> parts(chunks);
+  const CellPacking packing = packing_of(frame, vs, trunc_q);
+  band.rays.resize(n);
+  if (band.chunk_pairs.size() < chunks) band.chunk_pairs.resize(chunks);
   tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t c) {
-    std::vector<LeafPoint>& out = parts[c];
+    std::vector<std::uint64_t>& out = band.chunk_pairs[c];
+    out.clear();
     auto exists = grids.tsdf->getConstAccessor();
     for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
       const auto point = static_cast<std::uint32_t>(i);
-      const Ray r = ray_of(frame.points[i] / vs, origin_q, trunc_q, false);
-      const Eigen::Vector3d a = origin_q + r.dir * r.near, b = origin_q + r.dir * r.far;
-      detail::walk_leaf_cells(a, b, [&](const Coord& cell) {
-        out.push_back({detail::cell_key(cell), point});
-      });
-      if (options.carve && r.near > 0) {
+      const Eigen::Vector3d v = frame.points[i] / vs - origin_q;
+      const double range = v.norm();
+      const Eigen::Vector3d dir = v / range;
+      PointRay& ray = band.rays[i];
+      for (int a = 0; a < 3; ++a) {
+        ray.dir[a] = dir[a];
+        ray.inv[a] =
+            std::abs(dir[a]) < 1e-12 ? std::numeric_limits<double>::infinity() : 1 / dir[a];
+      }
+      ray.range = range;
+      const double near = std::max(range - trunc_q, 0.0);
+      const Eigen::Vector3d a = origin_q + dir * near, b = origin_q + dir * (range + trunc_q);
+      detail::walk_leaf_cells(a, b,
+                              [&](const Coord& cell) { out.push_back(packing.pack(cell, point)); });
+      if (options.carve && near > 0) {
         detail::walk_leaf_cells(origin_q, a, [&](const Coord& cell) {
           if (exists.probeConstLeaf(detail::origin_of_cell(cell)))
-            out.push_back({detail::cell_key(cell), point});
+            out.push_back(packing.pack(cell, point));
         });
       }
     }
   });
   std::vector<std::size_t> offset(chunks + 1, 0);
-  for (std::size_t c = 0; c < chunks; ++c) offset[c + 1] = offset[c] + parts[c].size();
-  std::vector<LeafPoint> pairs(offset[chunks]);
+  for (std::size_t c = 0; c < chunks; ++c) offset[c + 1] = offset[c] + band.chunk_pairs[c].size();
+  band.pairs.resize(offset[chunks]);
   tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t c) {
-    std::copy(parts[c].begin(), parts[c].end(),
-              pairs.begin() + static_cast<std::ptrdiff_t>(offset[c]));
+    std::copy(band.chunk_pairs[c].begin(), band.chunk_pairs[c].end(),
+              band.pairs.begin() + static_cast<std::ptrdiff_t>(offset[c]));
   });
-  parts.clear();
-  // Keys are unique after dedup, so the order is total and the sort's result is fixed.
-  tbb::parallel_sort(pairs.begin(), pairs.end());
-  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
-  PointBand band;
-  band.points.reserve(pairs.size());
-  for (std::size_t k = 0; k < pairs.size(); ++k) {
-    if (k == 0 || pairs[k].key != pairs[k - 1].key) {
-      band.origins.push_back(detail::origin_of_cell(detail::cell_of_key(pairs[k].key)));
+  // The pairs are in point order, so a stable sort by leaf leaves each leaf's points ascending;
+  // a point's carving walk can repeat a leaf of its band walk, next to it after the sort.
+  radix_sort(band.pairs, band.sorted, band.histograms, packing.point_bits, packing.key_bits);
+  band.pairs.erase(std::unique(band.pairs.begin(), band.pairs.end()), band.pairs.end());
+  band.origins.clear();
+  band.first.clear();
+  band.points.resize(band.pairs.size());
+  const std::uint64_t point_mask = (std::uint64_t{1} << packing.point_bits) - 1;
+  for (std::size_t k = 0; k < band.pairs.size(); ++k) {
+    const std::uint64_t key = band.pairs[k] >> packing.point_bits;
+    if (k == 0 || key != band.pairs[k - 1] >> packing.point_bits) {
+      band.origins.push_back(detail::origin_of_cell(packing.cell(key)));
       band.first.push_back(static_cast<std::uint32_t>(k));
     }
-    band.points.push_back(pairs[k].point);
+    band.points[k] = static_cast<std::uint32_t>(band.pairs[k] & point_mask);
   }
-  band.first.push_back(static_cast<std::uint32_t>(pairs.size()));
-  return band;
+  band.first.push_back(static_cast<std::uint32_t>(band.pairs.size()));
 }
 
 IntegrationResult integrate_points(MapGrids& grids, const std::vector<LeafSet>& leaves,
                                    const PointBand& band, const PointFrame& frame,
                                    const PointIntegrationOptions& options,
-                                   const PointLabelPass* labels) {
+                                   const PointLabelPass* labels, SegmentBuffer recycled) {
   const double vs = grids.settings.voxel_size;
-  const float trunc = static_cast<float>(grids.settings.truncation);
-  const float label_band = options.label_band > 0 ? options.label_band : trunc;
-  const double trunc_q = trunc / vs;
-  const float epsilon = static_cast<float>(vs);
-  const Eigen::Vector3d origin_q = frame.origin / vs;
-  const float max_weight = options.max_weight;
+  PassConstants constants;
+  constants.vs = vs;
+  constants.trunc = static_cast<float>(grids.settings.truncation);
+  constants.label_band = options.label_band > 0 ? options.label_band : constants.trunc;
+  constants.trunc_q = constants.trunc / vs;
+  constants.epsilon = static_cast<float>(vs);
+  for (int a = 0; a < 3; ++a) constants.org[a] = frame.origin[a] / vs;
+  constants.max_weight = options.max_weight;
+  constants.carve = options.carve;
+  constants.weighting = options.weighting;
 
   IntegrationResult result;
   if (labels) {
-    result.voxel_segment.assign(leaves.size() * kLeafVoxels, -1);
-    result.labelled.assign(leaves.size() * kMaskWords, 0);
+    // Every entry is written below, by the thread that owns its leaf.
+    result.voxel_segment = std::move(recycled);
+    result.voxel_segment.resize(leaves.size() * kLeafVoxels);
+    result.labelled.resize(leaves.size() * kMaskWords);
   }
   std::optional<LabelTallies> tallies;
   if (labels) tallies.emplace(*labels);
+  const AddLeafRays add =
+      pick(options.carve, options.weighting == PointWeighting::kConstant, labels != nullptr);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
+    const PassConstants c = constants;
     LabelTallies::Tally* tally = labels ? &tallies->local() : nullptr;
-    float best_abs[kLeafVoxels];
-    std::int32_t best_segment[kLeafVoxels];
+    LeafSums sums;
     for (std::size_t li = range.begin(); li != range.end(); ++li) {
       const LeafSet& leaf = leaves[li];
       const Coord o = leaf.tsdf->origin();
-      const Eigen::Vector3d lo = Eigen::Vector3d(o.x(), o.y(), o.z()).array() - 0.5;
-      const Eigen::Vector3d hi = lo.array() + kLeafDim;
+      add(c, band, li, o, labels, sums);
       float* tsdf = leaf.tsdf->buffer().data();
       float* weight = leaf.weight->buffer().data();
-      if (labels)
-        std::fill(best_abs, best_abs + kLeafVoxels, std::numeric_limits<float>::infinity());
-      for (std::uint32_t k = band.first[li]; k < band.first[li + 1]; ++k) {
-        const std::uint32_t i = band.points[k];
-        const Ray r = ray_of(frame.points[i] / vs, origin_q, trunc_q, options.carve);
-        // The part of the ray's segment inside this leaf's box (slab clipping).
-        double t_in = r.near, t_out = r.far;
-        for (int a = 0; a < 3 && t_in <= t_out; ++a) {
-          if (std::abs(r.dir[a]) < 1e-12) {
-            if (origin_q[a] < lo[a] || origin_q[a] > hi[a]) t_in = t_out + 1;
-            continue;
-          }
-          double t0 = (lo[a] - origin_q[a]) / r.dir[a], t1 = (hi[a] - origin_q[a]) / r.dir[a];
-          if (t0 > t1) std::swap(t0, t1);
-          t_in = std::max(t_in, t0);
-          t_out = std::min(t_out, t1);
-        }
-        if (t_in > t_out) continue;
-        const std::int32_t segment = labels ? (*labels->segment_of_point)[i] : -1;
-        detail::walk_cells(
-            origin_q + r.dir * t_in, origin_q + r.dir * t_out, 1.0, [&](const Coord& c) {
-              const int x = c.x() - o.x(), y = c.y() - o.y(), z = c.z() - o.z();
-              if (x < 0 || y < 0 || z < 0 || x >= kLeafDim || y >= kLeafDim || z >= kLeafDim)
-                return;
-              const double along = (Eigen::Vector3d(c.x(), c.y(), c.z()) - origin_q).dot(r.dir);
-              const float sdf = static_cast<float>((r.range - along) * vs);
-              if (sdf < -trunc || (!options.carve && sdf > trunc)) return;
-              const float w = point_weight(options.weighting, sdf, trunc, epsilon);
-              if (!(w > 0)) return;
-              const int n = (x << 6) | (y << 3) | z;
-              const float obs = std::min(sdf, trunc);
-              const float w_old = weight[n];
-              const float w_new = w_old + w;
-              tsdf[n] = (tsdf[n] * w_old + obs * w) / w_new;
-              weight[n] = std::min(w_new, max_weight);
-              leaf.tsdf->setValueOn(n);
-              leaf.weight->setValueOn(n);
-              leaf.instance->setValueOn(n);
-              leaf.instance_weight->setValueOn(n);
-              if (leaf.color) leaf.color->setValueOn(n);
-              if (labels && std::abs(sdf) < label_band && std::abs(sdf) < best_abs[n]) {
-                best_abs[n] = std::abs(sdf);
-                best_segment[n] = segment;
-              }
-            });
-      }
-      if (!labels) continue;
+      std::int32_t* segments = nullptr;
+      std::uint64_t* labelled = nullptr;
       const std::int32_t* ids = leaf.instance->buffer().data();
-      for (int n = 0; n < kLeafVoxels; ++n) {
-        if (best_abs[n] == std::numeric_limits<float>::infinity()) continue;
-        result.voxel_segment[li * kLeafVoxels + n] = best_segment[n];
-        if (best_segment[n] >= 0)
-          result.labelled[li * kMaskWords + (n >> 6)] |= std::uint64_t{1} << (n & 63);
-        tallies->record(*tally, o.x() + (n >> 6), o.y() + ((n >> 3) & 7), o.z() + (n & 7), ids[n],
-                        best_segment[n]);
+      if (labels) {
+        segments = result.voxel_segment.data() + li * kLeafVoxels;
+        labelled = result.labelled.data() + li * kMaskWords;
+        std::fill_n(segments, kLeafVoxels, -1);
+        std::fill_n(labelled, kMaskWords, 0);
       }
+      // One update per voxel: the weighted mean of this frame's observations joins the old value.
+      for (int word = 0; word < kMaskWords; ++word) {
+        for (std::uint64_t bits = sums.touched[word]; bits; bits &= bits - 1) {
+          const int n = (word << 6) | __builtin_ctzll(bits);
+          const float w_old = weight[n];
+          const float w_new = w_old + sums.w[n];
+          tsdf[n] = (tsdf[n] * w_old + sums.wsdf[n]) / w_new;
+          weight[n] = std::min(w_new, c.max_weight);
+          sums.w[n] = sums.wsdf[n] = 0.0f;
+          if (!labels || sums.best_abs[n] == std::numeric_limits<float>::infinity()) continue;
+          segments[n] = sums.best_segment[n];
+          if (sums.best_segment[n] >= 0) labelled[word] |= std::uint64_t{1} << (n & 63);
+          tallies->record(*tally, o.x() + (n >> 6), o.y() + ((n >> 3) & 7), o.z() + (n & 7), ids[n],
+                          sums.best_segment[n]);
+          sums.best_abs[n] = std::numeric_limits<float>::infinity();
+        }
+      }
+      auto mark = [&](auto* node) {
+        if (!node) return;
+        for (int w = 0; w < kMaskWords; ++w)
+          node->getValueMask().template getWord<std::uint64_t>(w) |= sums.touched[w];
+      };
+      mark(leaf.tsdf);
+      mark(leaf.weight);
+      mark(leaf.instance);
+      mark(leaf.instance_weight);
+      mark(leaf.color);
+      std::fill_n(sums.touched, kMaskWords, 0);
     }
   });
   if (labels) result.contingency = tallies->merge(vs);
