@@ -54,8 +54,12 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "merging: frames each instance must have been matched in")
       ->capture_default_str();
   cmd.add_option("--absorb-fragments", base.absorb_fragments,
-                 "lap: after the last frame, merge each instance no later frame matched into the "
-                 "instance of its class it touches most")
+                 "lap: after the last frame, merge each instance at most --fragment-frames later "
+                 "frames matched into the instance of its class it touches most")
+      ->capture_default_str();
+  cmd.add_option("--fragment-frames", base.fragment_frames,
+                 "lap: absorb instances matched in at most this many frames after their first")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd.add_option("--merge", merge, "Online merging of instances: auto (on for lap) | on | off")
       ->capture_default_str();

@@ -70,6 +70,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"lap_union", association.lap.known_union ? "known" : "all"},
           {"merge_instances", merge_instances},
           {"absorb_fragments", absorb_fragments},
+          {"fragment_frames", fragment_frames},
           {"vote_weight", tsdf_vote_weight ? "tsdf" : "one"},
           {"label_band", label_band},
           {"min_segment_pixels", min_segment_pixels},
@@ -229,8 +230,8 @@ int Mapper::absorb_fragments() {
   if (m.options.association.method != association::Method::kLap) return 0;
   std::vector<char> fragment(m.instances.size() + 1, 0);
   for (const InstanceRecord& r : m.instances.records())
-    fragment[r.id] =
-        r.is_thing && r.merged_into == 0 && r.voxels > 0 && r.whole_frames + r.parted_frames == 0;
+    fragment[r.id] = r.is_thing && r.merged_into == 0 && r.voxels > 0 &&
+                     r.whole_frames + r.parted_frames <= m.options.fragment_frames;
   // Per fragment: (contacts, host id) of the best host; pairs come sorted, so ties keep the lower.
   std::map<std::int32_t, std::pair<std::int64_t, std::int32_t>> host;
   for (const auto& [pair, contacts] : instance_contacts(m.grids, fragment)) {

@@ -45,6 +45,7 @@ struct MapperOptions {
   // Online merging of map instances that detections keep covering together (same class).
   bool merge_instances = true;
   bool absorb_fragments = true;  // gated LAP: finish() runs absorb_fragments()
+  int fragment_frames = 2;       // absorb: matched in at most this many frames after its first
   association::MergeOptions merge;
   int min_segment_pixels =
       25;  // full-resolution pixels (counted as pixels x scale^2 after scaling)
@@ -100,9 +101,10 @@ class Mapper {
   FrameStats integrate(const PointFrameInput& frame);
 
   // Gated LAP only (the other methods count no matched frames; 0 there): merges each thing
-  // instance that no frame matched after the one that created it (a fragment, mostly of a 2D
-  // split of an object another id holds) into the instance of its class that its voxels touch
-  // most (face contacts, ties to the lower id); a fragment touching none stays. Returns how many.
+  // instance that at most options().fragment_frames frames matched after the one that created it
+  // (a fragment, mostly of a 2D split of an object another id holds) into the instance of its
+  // class that its voxels touch most (face contacts, ties to the lower id); a fragment touching
+  // none stays. Returns how many.
   int absorb_fragments();
   // After the last frame: absorb_fragments() when options().absorb_fragments; returns how many.
   // reconstruct and the Python module's finish() call it before writing the mesh and map.

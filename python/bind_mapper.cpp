@@ -250,8 +250,8 @@ void bind_mapper(py::module_& m) {
             return self.mapper.finish();
           },
           "After the last frame, as reconstruct does: with absorb_fragments (lap), each instance "
-          "no later frame matched joins the instance of its class it touches most. Returns how "
-          "many")
+          "at most fragment_frames (2) later frames matched joins the instance of its class it "
+          "touches most. Returns how many")
       .def(
           "instances",
           [](const MapperHandle& self) {

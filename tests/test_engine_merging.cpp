@@ -1,7 +1,8 @@
 // Online instance merging through the Mapper: an object whose two halves were first seen apart
 // (so they got two ids) and then seen whole ends with one id holding the summed votes; the
 // merge is recorded and the result is the same for 1 and 2 threads. After the last frame, a
-// fragment no later frame matched joins the instance of its class it touches.
+// fragment that at most --fragment-frames later frames matched joins the instance of its class
+// it touches.
 #include <tbb/global_control.h>
 #include <unistd.h>
 
@@ -45,20 +46,23 @@ Mapper run_sofa(bool merge) {
   return mapper;
 }
 
-// A sofa-sized box whose right half (from column 80) shows void except in frame 6, where it is a
-// second detection of `right_category`: a new id seen in that frame only.
-Mapper run_fragment(int right_category, bool absorb) {
+// A sofa-sized box whose right half (from column 80) shows void except in frames 6 to `last`,
+// where it is a second detection of `right_category`: a new id in frame 6, matched in the frames
+// after it. Instances matched in at most `fragment_frames` frames after their first are absorbed.
+Mapper run_fragment(int right_category, bool absorb, int last = 6, int fragment_frames = 0) {
   const std::vector<Primitive> scene{{Primitive::kBox, {-0.4, -0.25, 1.5}, {0.4, 0.25, 1.8}, 1}};
   MapperOptions o = panoptic_options();
   o.absorb_fragments = absorb;
+  o.fragment_frames = fragment_frames;
   Mapper mapper(o);
   for (int i = 0; i < 10; ++i) {
+    const bool parted = i >= 6 && i <= last;
     std::vector<Labelled> labelled{{1, thing(kSofa)}};
-    if (i == 6) labelled.push_back({-1, thing(right_category)});
+    if (parted) labelled.push_back({-1, thing(right_category)});
     integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, labelled,
-                       [i](cv::Mat& index, const cv::Mat&) {
+                       [parted](cv::Mat& index, const cv::Mat&) {
                          cv::Mat right = index.colRange(80, index.cols);
-                         right.setTo(i == 6 ? 1 : -1, right == 0);
+                         right.setTo(parted ? 1 : -1, right == 0);
                        });
   }
   return mapper;
@@ -92,7 +96,7 @@ TEST_CASE("instance contacts count face neighbours of the flagged ids", "[panopt
   }
 }
 
-TEST_CASE("a fragment no later frame matched joins the instance of its class it touches",
+TEST_CASE("a fragment few later frames matched joins the instance of its class it touches",
           "[panoptic][fragments]") {
   const Eigen::Vector3d left(-0.2, 0, 1.5), right(0.2, 0, 1.5);
   {
@@ -114,6 +118,15 @@ TEST_CASE("a fragment no later frame matched joins the instance of its class it 
   Mapper other = run_fragment(kTable, true);
   CHECK(other.absorb_fragments() == 0);
   CHECK(other.sample(right).instance == 2);
+  // Seen apart in frames 6 to 8 (matched in two frames after its first): a fragment only when
+  // fragment_frames allows two.
+  Mapper twice = run_fragment(kSofa, true, 8, 1);
+  REQUIRE(twice.instances().find(2)->whole_frames == 2);
+  CHECK(twice.absorb_fragments() == 0);
+  CHECK(twice.sample(right).instance == 2);
+  Mapper allowed = run_fragment(kSofa, true, 8, 2);
+  CHECK(allowed.absorb_fragments() == 1);
+  CHECK(allowed.sample(right).instance == 1);
   // The other methods count no matched frames: nothing is a fragment to them.
   MapperOptions o = panoptic_options();
   o.association.method = association::Method::kGreedy;
