@@ -172,7 +172,7 @@ void add_ray(const PassConstants& c, const Coord& o, const PointRay& r, std::int
   for (int a = 0; a < 3; ++a) {
     cell[a] = leaf_voxel(c.org[a] + r.dir[a] * t_in - lo[a]);
     step[a] = r.dir[a] > 0 ? 1 : (r.dir[a] < 0 ? -1 : 0);
-    n_step[a] = step[a] << (6 - 3 * a);
+    n_step[a] = step[a] * (1 << (6 - 3 * a));  // voxel index n = 64 x + 8 y + z
     t_delta[a] = std::abs(r.inv[a]);
     t_max[a] = step[a] == 0 ? std::numeric_limits<double>::infinity()
                             : (lo[a] + cell[a] + (step[a] > 0 ? 1.0 : 0.0) - c.org[a]) * r.inv[a];
