@@ -46,34 +46,35 @@ class DepthPyramid {
     while (w > 1 || h > 1) {
       const int pw = w, ph = h;
       w = (w + 1) / 2, h = (h + 1) / 2;
-      Level next{w, h, Floats(std::size_t(w) * h), Floats(std::size_t(w) * h)};  // unwritten
+      Level next{w, h, Ranges(std::size_t(w) * h)};  // unwritten
       // Rows are independent: in parallel for the large levels (the first reads every pixel).
       auto rows = [&](int v) {
         const int r0 = 2 * v, r1 = std::min(2 * v + 1, ph - 1);
-        float* lo = next.lo.data() + std::size_t(v) * w;
-        float* hi = next.hi.data() + std::size_t(v) * w;
+        Range* out = next.ranges.data() + std::size_t(v) * w;
         if (levels_.empty()) {
           // Invalid pixels (0, NaN, negative) count as +inf for the min and -inf for the max.
           const float* a = depth.ptr<float>(r0);
           const float* b = depth.ptr<float>(r1);
           auto low = [](float d) { return d > 0 ? d : inf; };
           auto high = [](float d) { return d > 0 ? d : -inf; };
-          for (int u = 0; u < w; ++u) {
-            const int c0 = 2 * u, c1 = std::min(2 * u + 1, pw - 1);
-            lo[u] = std::min(std::min(low(a[c0]), low(a[c1])), std::min(low(b[c0]), low(b[c1])));
-            hi[u] =
+          auto tile = [&](int u, int c0, int c1) {
+            out[u].lo =
+                std::min(std::min(low(a[c0]), low(a[c1])), std::min(low(b[c0]), low(b[c1])));
+            out[u].hi =
                 std::max(std::max(high(a[c0]), high(a[c1])), std::max(high(b[c0]), high(b[c1])));
-          }
+          };
+          // Full tiles in a loop without index clamps (so it vectorises), then an odd last column.
+          const int full = pw / 2;
+          for (int u = 0; u < full; ++u) tile(u, 2 * u, 2 * u + 1);
+          if (full < w) tile(full, pw - 1, pw - 1);
         } else {
           const Level& prev = levels_.back();
-          const float* alo = prev.lo.data() + std::size_t(r0) * pw;
-          const float* blo = prev.lo.data() + std::size_t(r1) * pw;
-          const float* ahi = prev.hi.data() + std::size_t(r0) * pw;
-          const float* bhi = prev.hi.data() + std::size_t(r1) * pw;
+          const Range* a = prev.ranges.data() + std::size_t(r0) * pw;
+          const Range* b = prev.ranges.data() + std::size_t(r1) * pw;
           for (int u = 0; u < w; ++u) {
             const int c0 = 2 * u, c1 = std::min(2 * u + 1, pw - 1);
-            lo[u] = std::min(std::min(alo[c0], alo[c1]), std::min(blo[c0], blo[c1]));
-            hi[u] = std::max(std::max(ahi[c0], ahi[c1]), std::max(bhi[c0], bhi[c1]));
+            out[u].lo = std::min(std::min(a[c0].lo, a[c1].lo), std::min(b[c0].lo, b[c1].lo));
+            out[u].hi = std::max(std::max(a[c0].hi, a[c1].hi), std::max(b[c0].hi, b[c1].hi));
           }
         }
       };
@@ -97,20 +98,24 @@ class DepthPyramid {
     const unsigned side = static_cast<unsigned>(std::max(u1 - u0, v1 - v0));
     int level = side <= 3 ? 0 : 30 - __builtin_clz(side);
     while ((u1 >> level) - (u0 >> level) > 3 || (v1 >> level) - (v0 >> level) > 3) ++level;
-    if (level == 0) {
-      for (int v = v0; v <= v1; ++v) {
-        const float* row = depth_.ptr<float>(v);
-        for (int u = u0; u <= u1; ++u)
-          if (row[u] >= lo && row[u] <= hi && row[u] > 0) return true;
-      }
-      return false;
-    }
+    if (level == 0) return pixels_within(u0, v0, u1, v1, lo, hi);
     const Level& l = levels_[level - 1];
-    for (int v = v0 >> level; v <= v1 >> level; ++v)
-      for (int u = u0 >> level; u <= u1 >> level; ++u) {
-        const std::size_t i = std::size_t(v) * l.w + u;
-        if (l.lo[i] <= hi && l.hi[i] >= lo) return true;
-      }
+    const int first = u0 >> level, last = u1 >> level;
+    for (int v = v0 >> level; v <= v1 >> level; ++v) {
+      const Range* row = l.ranges.data() + std::size_t(v) * l.w;
+      for (int u = first; u <= last; ++u)
+        if (row[u].lo <= hi && row[u].hi >= lo) return true;
+    }
+    return false;
+  }
+
+  // The same, exact, pixel by pixel.
+  bool pixels_within(int u0, int v0, int u1, int v1, float lo, float hi) const {
+    for (int v = v0; v <= v1; ++v) {
+      const float* row = depth_.ptr<float>(v);
+      for (int u = u0; u <= u1; ++u)
+        if (row[u] >= lo && row[u] <= hi && row[u] > 0) return true;
+    }
     return false;
   }
 
@@ -120,16 +125,19 @@ class DepthPyramid {
     if (levels_.empty()) {  // a single pixel
       if (depth_.total() == 1 && depth_.at<float>(0, 0) > 0) lo = hi = depth_.at<float>(0, 0);
     } else {
-      lo = levels_.back().lo[0], hi = levels_.back().hi[0];
+      lo = levels_.back().ranges[0].lo, hi = levels_.back().ranges[0].hi;
     }
     return lo <= hi;
   }
 
  private:
-  using Floats = std::vector<float, DefaultInitAllocator<float>>;
+  struct Range {
+    float lo, hi;  // of the valid depths in the tile (+inf, -inf when none)
+  };
+  using Ranges = std::vector<Range, DefaultInitAllocator<Range>>;
   struct Level {
     int w, h;
-    Floats lo, hi;
+    Ranges ranges;  // row-major
   };
   const cv::Mat& depth_;
   std::vector<Level> levels_;  // levels_[i] holds level i + 1
@@ -181,17 +189,19 @@ class BandTest {
     const double z0 = std::max(c.z() - h.z(), z_clip_), z1 = c.z() + h.z();
     if (z1 < z_lo_ || z0 > z_hi_ || z0 > z1) return false;
     // x / z over the box [x0, x1] x [z0, z1] (z0 > 0) is smallest at x0 and the far z when x0 >= 0.
-    auto span = [](double x0, double x1, double z0, double z1, double f, double centre, int size,
-                   int& first, int& last) {
-      const double lo = f * x0 / (x0 >= 0 ? z1 : z0) + centre,
-                   hi = f * x1 / (x1 >= 0 ? z0 : z1) + centre;
+    // Two divisions for both axes; their rounding is far inside the pixel margin.
+    const double near_inv = 1.0 / z0, far_inv = 1.0 / z1;
+    auto span = [&](double x0, double x1, double f, double centre, int size, int& first,
+                    int& last) {
+      const double lo = f * x0 * (x0 >= 0 ? far_inv : near_inv) + centre,
+                   hi = f * x1 * (x1 >= 0 ? near_inv : far_inv) + centre;
       first = std::max(0, pixel_floor(std::max(lo, -2.0) + 0.5 - kPixelMargin));
       last = std::min(size - 1, pixel_floor(std::min(hi, size + 1.0) + 0.5 + kPixelMargin));
       return first <= last;
     };
     int u0, u1, v0, v1;
-    if (!span(c.x() - h.x(), c.x() + h.x(), z0, z1, k_.fx, k_.cx, width_, u0, u1) ||
-        !span(c.y() - h.y(), c.y() + h.y(), z0, z1, k_.fy, k_.cy, height_, v0, v1))
+    if (!span(c.x() - h.x(), c.x() + h.x(), k_.fx, k_.cx, width_, u0, u1) ||
+        !span(c.y() - h.y(), c.y() + h.y(), k_.fy, k_.cy, height_, v0, v1))
       return false;
     return depths_.any_within(u0, v0, u1, v1, static_cast<float>(z0 - truncation_),
                               static_cast<float>(z1 + truncation_));
@@ -206,15 +216,16 @@ class BandTest {
   bool voxel_may_reach(const Coord& o) const {
     const Eigen::Vector3d c = to_cam_ * Eigen::Vector3d(o.x(), o.y(), o.z()) + cam_offset_;
     if (c.z() < z_clip_ || c.z() > z_hi_) return false;
-    const double fu = std::clamp(k_.fx * c.x() / c.z() + k_.cx, -2.0, width_ + 1.0);
-    const double fv = std::clamp(k_.fy * c.y() / c.z() + k_.cy, -2.0, height_ + 1.0);
+    const double inv_z = 1.0 / c.z();  // one division; its rounding is far inside the margin
+    const double fu = std::clamp(k_.fx * c.x() * inv_z + k_.cx, -2.0, width_ + 1.0);
+    const double fv = std::clamp(k_.fy * c.y() * inv_z + k_.cy, -2.0, height_ + 1.0);
     const int u0 = std::max(0, pixel_floor(fu + 0.5 - kPixelMargin)),
               u1 = std::min(width_ - 1, pixel_floor(fu + 0.5 + kPixelMargin));
     const int v0 = std::max(0, pixel_floor(fv + 0.5 - kPixelMargin)),
               v1 = std::min(height_ - 1, pixel_floor(fv + 0.5 + kPixelMargin));
     if (u0 > u1 || v0 > v1) return false;
-    return depths_.any_within(u0, v0, u1, v1, static_cast<float>(c.z() - truncation_),
-                              static_cast<float>(c.z() + truncation_));
+    return depths_.pixels_within(u0, v0, u1, v1, static_cast<float>(c.z() - truncation_),
+                                 static_cast<float>(c.z() + truncation_));
   }
 
   static constexpr double kDepthMargin = 1e-4;  // metres
@@ -239,11 +250,14 @@ Coord octant(const Coord& o, int i, int h) {
 
 // Adds every leaf inside the node of n^3 voxels at o (n a power of two >= kLeafDim) that holds a
 // voxel passing the test, refining node by node; inside a leaf, its boxes of 4^3 and 2^3 voxels
-// give the leaf's mask, and a leaf is kept when a voxel of a marked box passes on its own.
-void collect_band_leaves(const BandTest& test, const Coord& o, int n, std::vector<BandCell>& out) {
+// give the leaf's mask. A leaf the map holds is kept when a box passes (pass 1 then tests its
+// voxels anyway); one it would have to allocate only when a voxel of a marked box passes too.
+template <class Exists>
+void collect_band_leaves(const BandTest& test, const Coord& o, int n, Exists& exists,
+                         std::vector<BandCell>& out) {
   if (!test.may_reach(o, n)) return;
   if (n > kLeafDim) {
-    for (int i = 0; i < 8; ++i) collect_band_leaves(test, octant(o, i, n / 2), n / 2, out);
+    for (int i = 0; i < 8; ++i) collect_band_leaves(test, octant(o, i, n / 2), n / 2, exists, out);
     return;
   }
   std::uint64_t boxes = 0;
@@ -256,13 +270,18 @@ void collect_band_leaves(const BandTest& test, const Coord& o, int n, std::vecto
         boxes |= std::uint64_t{1} << (((l.x() >> 1) << 4) | ((l.y() >> 1) << 2) | (l.z() >> 1));
     }
   }
+  if (!boxes) return;
+  const std::uint64_t key = cell_key(Coord(o.x() / kLeafDim, o.y() / kLeafDim, o.z() / kLeafDim));
+  if (exists(o)) {
+    out.push_back({key, boxes});
+    return;
+  }
   for (std::uint64_t rest = boxes; rest; rest &= rest - 1) {
     const int b = __builtin_ctzll(rest);
     const Coord o2 = o + Coord((b >> 4) << 1, ((b >> 2) & 3) << 1, (b & 3) << 1);
     for (int i = 0; i < 8; ++i)
       if (test.may_reach(octant(o2, i, 1), 1)) {
-        out.push_back(
-            {cell_key(Coord(o.x() / kLeafDim, o.y() / kLeafDim, o.z() / kLeafDim)), boxes});
+        out.push_back({key, boxes});
         return;
       }
   }
@@ -313,8 +332,10 @@ BandLeaves find_band(const DepthFrame& frame, const MapGrids& grids,
     }
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes.size(), 1), [&](const auto& range) {
       std::vector<BandCell>& out = band_cells.local();
+      auto accessor = grids.tsdf->getConstAccessor();
+      auto exists = [&accessor](const Coord& leaf) { return accessor.probeConstLeaf(leaf); };
       for (std::size_t i = range.begin(); i != range.end(); ++i)
-        collect_band_leaves(test, nodes[i], n, out);
+        collect_band_leaves(test, nodes[i], n, exists, out);
     });
   }
 
@@ -433,37 +454,49 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
       float* tsdf = leaf.tsdf->buffer().data();
       float* weight = leaf.weight->buffer().data();
       const std::uint64_t marked = boxes && !options.carve ? (*boxes)[li] : ~std::uint64_t{0};
+      // Set once per leaf from the voxels updated (all grids share the topology).
+      std::uint64_t updated_words[kMaskWords] = {};
       for (int x = 0; x < kLeafDim; ++x) {
         for (int y = 0; y < kLeafDim; ++y) {
           // The marked boxes of this column, one bit per two voxels along z.
           const unsigned column = (marked >> (((x >> 1) << 4) | ((y >> 1) << 2))) & 0xF;
           if (!column) continue;
+          // Phase 1, without branches: each voxel's pixel and sdf, and whether it takes the
+          // observation; the independent projections overlap instead of waiting on each test.
           // Stepped as without a mask, so a voxel's arithmetic (and value) does not depend on it.
+          int pixel_u[kLeafDim], pixel_v[kLeafDim];
+          float sdfs[kLeafDim];
+          unsigned takes = 0;
           Eigen::Vector3d p = p0 + step_x * x + step_y * y;
           for (int z = 0; z < kLeafDim; ++z, p += step_z) {
-            if (!((column >> (z >> 1)) & 1) || p.z() <= 1e-6) continue;
+            const bool front = ((column >> (z >> 1)) & 1) && p.z() > 1e-6;
             const double fu = k.fx * p.x() / p.z() + k.cx, fv = k.fy * p.y() / p.z() + k.cy;
-            if (!(fu >= -0.5 && fu < width - 0.5 && fv >= -0.5 && fv < height - 0.5)) continue;
-            const int u = static_cast<int>(fu + 0.5), v = static_cast<int>(fv + 0.5);
-            const float depth = frame.depth.at<float>(v, u);
-            if (!(depth > 0)) continue;
+            const bool inside =
+                front && fu >= -0.5 && fu < width - 0.5 && fv >= -0.5 && fv < height - 0.5;
+            const int u = inside ? static_cast<int>(fu + 0.5) : 0;
+            const int v = inside ? static_cast<int>(fv + 0.5) : 0;
+            const float depth = frame.depth.ptr<float>(v)[u];
             const float sdf = depth - static_cast<float>(p.z());
-            if (sdf < -trunc || (!options.carve && sdf > trunc)) continue;
+            const bool in_band = sdf >= -trunc && (options.carve || sdf <= trunc);
+            takes |= unsigned(inside & (depth > 0) & in_band) << z;
+            pixel_u[z] = u, pixel_v[z] = v, sdfs[z] = sdf;
+          }
+          // Phase 2: the updates.
+          for (; takes; takes &= takes - 1) {
+            const int z = __builtin_ctz(takes);
+            const int u = pixel_u[z], v = pixel_v[z];
+            const float sdf = sdfs[z];
             const int n = (x << 6) | (y << 3) | z;
+            updated_words[n >> 6] |= std::uint64_t{1} << (n & 63);
             const float obs = std::min(sdf, trunc);
             const float w_old = weight[n];
             const float w_new = w_old + 1.0f;
             tsdf[n] = (tsdf[n] * w_old + obs) / w_new;
             weight[n] = std::min(w_new, max_weight);
-            leaf.tsdf->setValueOn(n);
-            leaf.weight->setValueOn(n);
-            leaf.instance->setValueOn(n);
-            leaf.instance_weight->setValueOn(n);
             if (with_color) {
               const cv::Vec3b c = frame.color.at<cv::Vec3b>(v, u);
               openvdb::Vec3s& col = leaf.color->buffer().data()[n];
               col = (col * w_old + openvdb::Vec3s(c[0], c[1], c[2])) / w_new;
-              leaf.color->setValueOn(n);
             }
             if (!labels || std::abs(sdf) >= band) continue;
             const int segment = labels->segment_index->at<int>(v, u);
@@ -473,6 +506,14 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
                             leaf.instance->buffer().data()[n], segment);
           }
         }
+      }
+      for (int word = 0; word < kMaskWords; ++word) {
+        if (!updated_words[word]) continue;
+        auto mark = [&](auto& node) {
+          node->getValueMask().template getWord<std::uint64_t>(word) |= updated_words[word];
+        };
+        mark(leaf.tsdf), mark(leaf.weight), mark(leaf.instance), mark(leaf.instance_weight);
+        if (with_color) mark(leaf.color);
       }
     }
   });

@@ -33,7 +33,9 @@ struct IntegrationOptions {
 // The leaves holding a voxel that the band [depth - truncation, depth + truncation] of some pixel
 // reaches (voxel centre projected onto the pixel, depth along the camera axis), sorted by origin;
 // with carving also the allocated leaves between camera and band. Conservative: never misses such
-// a leaf, and finds few others (leaves within rounding margins of the band).
+// a leaf, and finds few others: leaves within rounding margins of the band, and leaves the map
+// already holds whose marked boxes turn out to hold no band voxel (cheaper for pass 1 to test than
+// for the band to rule out; a leaf it would have to allocate is confirmed voxel by voxel).
 struct BandLeaves {
   std::vector<openvdb::Coord> origins;
   // Per leaf, its boxes of 2 x 2 x 2 voxels that may hold a band voxel: bit (bx << 4) | (by << 2)

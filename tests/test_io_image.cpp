@@ -54,14 +54,19 @@ TEST_CASE("PNG and JPEG decode to OpenCV's pixels", "[io][image]") {
     CHECK(metres.at<float>(0, 0) == 0.0f);
     CHECK(metres.at<float>(0, 1) == 0.0f);
     CHECK(metres.at<float>(0, 2) == 1.234f);
-    int differing = 0;
-    for (int v = 0; v < mm.rows; ++v)
-      for (int u = 0; u < mm.cols; ++u) {
-        const std::uint16_t d = mm.at<std::uint16_t>(v, u);
-        const float expected = (d == 0 || d == 65535) ? 0.0f : static_cast<float>(d / 1000.0);
-        differing += metres.at<float>(v, u) != expected;
-      }
-    CHECK(differing == 0);
+    // Every pixel equals the division rounded to float, also after a change of units (TUM's
+    // 5000 per metre) and back on the same thread.
+    for (const double units : {1000.0, 5000.0, 1000.0}) {
+      const cv::Mat scaled = read_depth(png.string(), units, 53, 37);
+      int differing = 0;
+      for (int v = 0; v < mm.rows; ++v)
+        for (int u = 0; u < mm.cols; ++u) {
+          const std::uint16_t d = mm.at<std::uint16_t>(v, u);
+          const float expected = (d == 0 || d == 65535) ? 0.0f : static_cast<float>(d / units);
+          differing += scaled.at<float>(v, u) != expected;
+        }
+      CHECK(differing == 0);
+    }
   }
   SECTION("colour JPEG and PNG in RGB order") {
     const cv::Mat bgr = random_image(48, 64, CV_8UC3, 2);
