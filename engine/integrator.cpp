@@ -437,8 +437,10 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
     result.labelled.resize(leaves.size() * kMaskWords);
     tallies.emplace(*labels);
   }
+  std::atomic<std::size_t> newly_observed{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
     LabelTallies::Tally* tally = labels ? &tallies->local() : nullptr;
+    std::size_t activated = 0;
     for (std::size_t li = range.begin(); li != range.end(); ++li) {
       const LeafSet& leaf = leaves[li];
       std::int32_t* segments = nullptr;
@@ -509,6 +511,9 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
       }
       for (int word = 0; word < kMaskWords; ++word) {
         if (!updated_words[word]) continue;
+        activated += __builtin_popcountll(
+            updated_words[word] &
+            ~leaf.weight->getValueMask().template getWord<std::uint64_t>(word));
         auto mark = [&](auto& node) {
           node->getValueMask().template getWord<std::uint64_t>(word) |= updated_words[word];
         };
@@ -516,7 +521,9 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
         if (with_color) mark(leaf.color);
       }
     }
+    newly_observed += activated;
   });
+  result.newly_observed = newly_observed;
 
   if (labels) result.contingency = tallies->merge(vs);
   return result;

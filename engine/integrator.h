@@ -59,6 +59,7 @@ struct IntegrationResult {
   association::Contingency contingency;
   SegmentBuffer voxel_segment;  // leaves x 512: segment seen by a visible voxel, -1 none
   LabelledMasks labelled;       // leaves x 8: which entries of voxel_segment hold a segment
+  std::size_t newly_observed = 0;  // voxels this pass made active (observed for the first time)
 };
 
 // Pass 1: updates tsdf, weight, colour of every voxel of `leaves` that projects onto valid depth

@@ -89,6 +89,9 @@ struct Mapper::Impl {
   SegmentBuffer segment_scratch;  // pass 1's voxel segments, lent from frame to frame
   cv::Mat segment_scratch_image;  // the frame's segment ids on the integration grid
   PointBand point_band_scratch;   // the point front end's band, reused across frames
+  // Observed (active) voxels, kept up to date by each frame's pass 1 instead of a count over the
+  // whole map (what a per-frame log would otherwise pay on a map of 10^8 voxels).
+  std::size_t observed_voxels = 0;
 
   explicit Impl(const MapperOptions& o) : options(o) {
     MapSettings s;
@@ -98,7 +101,10 @@ struct Mapper::Impl {
     grids = MapGrids::create(s);
   }
   Impl(const MapperOptions& o, MapGrids g, InstanceTable t)
-      : options(o), grids(std::move(g)), instances(std::move(t)) {}
+      : options(o),
+        grids(std::move(g)),
+        instances(std::move(t)),
+        observed_voxels(grids.observed_voxel_count()) {}
 };
 
 namespace {
@@ -257,7 +263,7 @@ int Mapper::finish() { return impl_->options.absorb_fragments ? absorb_fragments
 const MapperOptions& Mapper::options() const { return impl_->options; }
 const InstanceTable& Mapper::instances() const { return impl_->instances; }
 std::size_t Mapper::leaf_count() const { return impl_->grids.leaf_count(); }
-std::size_t Mapper::observed_voxel_count() const { return impl_->grids.observed_voxel_count(); }
+std::size_t Mapper::observed_voxel_count() const { return impl_->observed_voxels; }
 std::size_t Mapper::core_memory_bytes() const { return impl_->grids.core_memory_bytes(); }
 std::size_t Mapper::memory_bytes() const { return impl_->grids.memory_bytes(); }
 
@@ -348,6 +354,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   IntegrationResult pass1 = integrate_depth(m.grids, leaves, frame, io, seg ? &labels : nullptr,
                                             &band.boxes, std::move(m.segment_scratch));
   stats.integrate_ms = ms_since(t0);
+  m.observed_voxels += pass1.newly_observed;
   if (!seg) {
     stats.band_leaves -= m.grids.prune_unobserved(created);
     return stats;
@@ -419,6 +426,7 @@ FrameStats Mapper::integrate(const PointFrameInput& in) {
   IntegrationResult pass1 = integrate_points(m.grids, leaves, band, frame, po,
                                              seg ? &labels : nullptr, std::move(m.segment_scratch));
   stats.integrate_ms = ms_since(t0);
+  m.observed_voxels += pass1.newly_observed;
   if (seg)
     associate_and_vote(m, leaves, pass1,
                        {&seg->segments, &labels, &points_of_segment,
@@ -492,6 +500,7 @@ Mapper Mapper::resume(const std::filesystem::path& path, const MapperOptions& op
   }
   Mapper mapper(options);
   mapper.impl_->grids = std::move(file.grids);
+  mapper.impl_->observed_voxels = mapper.impl_->grids.observed_voxel_count();
   mapper.impl_->instances = InstanceTable::from_json(table, path.string());
   mapper.impl_->instances.set_voxel_counts(count_instance_voxels(mapper.impl_->grids));
   return mapper;

@@ -4,6 +4,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -338,10 +339,12 @@ IntegrationResult integrate_points(MapGrids& grids, const std::vector<LeafSet>& 
   if (labels) tallies.emplace(*labels);
   const AddLeafRays add =
       pick(options.carve, options.weighting == PointWeighting::kConstant, labels != nullptr);
+  std::atomic<std::size_t> newly_observed{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
     const PassConstants c = constants;
     LabelTallies::Tally* tally = labels ? &tallies->local() : nullptr;
     LeafSums sums;
+    std::size_t activated = 0;
     for (std::size_t li = range.begin(); li != range.end(); ++li) {
       const LeafSet& leaf = leaves[li];
       const Coord o = leaf.tsdf->origin();
@@ -379,6 +382,9 @@ IntegrationResult integrate_points(MapGrids& grids, const std::vector<LeafSet>& 
         for (int w = 0; w < kMaskWords; ++w)
           node->getValueMask().template getWord<std::uint64_t>(w) |= sums.touched[w];
       };
+      for (int w = 0; w < kMaskWords; ++w)
+        activated += __builtin_popcountll(
+            sums.touched[w] & ~leaf.weight->getValueMask().template getWord<std::uint64_t>(w));
       mark(leaf.tsdf);
       mark(leaf.weight);
       mark(leaf.instance);
@@ -386,7 +392,9 @@ IntegrationResult integrate_points(MapGrids& grids, const std::vector<LeafSet>& 
       mark(leaf.color);
       std::fill_n(sums.touched, kMaskWords, 0);
     }
+    newly_observed += activated;
   });
+  result.newly_observed = newly_observed;
   if (labels) result.contingency = tallies->merge(vs);
   return result;
 }
