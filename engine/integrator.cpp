@@ -463,8 +463,8 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
           // The marked boxes of this column, one bit per two voxels along z.
           const unsigned column = (marked >> (((x >> 1) << 4) | ((y >> 1) << 2))) & 0xF;
           if (!column) continue;
-          // Phase 1, without branches: each voxel's pixel and sdf, and whether it takes the
-          // observation; the independent projections overlap instead of waiting on each test.
+          // Phase 1: each voxel's pixel and sdf, and whether it takes the observation, with no
+          // early exit between voxels, so their projections overlap instead of waiting on tests.
           // Stepped as without a mask, so a voxel's arithmetic (and value) does not depend on it.
           int pixel_u[kLeafDim], pixel_v[kLeafDim];
           float sdfs[kLeafDim];
@@ -509,17 +509,7 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
           }
         }
       }
-      for (int word = 0; word < kMaskWords; ++word) {
-        if (!updated_words[word]) continue;
-        activated += __builtin_popcountll(
-            updated_words[word] &
-            ~leaf.weight->getValueMask().template getWord<std::uint64_t>(word));
-        auto mark = [&](auto& node) {
-          node->getValueMask().template getWord<std::uint64_t>(word) |= updated_words[word];
-        };
-        mark(leaf.tsdf), mark(leaf.weight), mark(leaf.instance), mark(leaf.instance_weight);
-        if (with_color) mark(leaf.color);
-      }
+      activated += mark_observed(leaf, updated_words, with_color);
     }
     newly_observed += activated;
   });

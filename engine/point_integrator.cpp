@@ -377,19 +377,7 @@ IntegrationResult integrate_points(MapGrids& grids, const std::vector<LeafSet>& 
           sums.best_abs[n] = std::numeric_limits<float>::infinity();
         }
       }
-      auto mark = [&](auto* node) {
-        if (!node) return;
-        for (int w = 0; w < kMaskWords; ++w)
-          node->getValueMask().template getWord<std::uint64_t>(w) |= sums.touched[w];
-      };
-      for (int w = 0; w < kMaskWords; ++w)
-        activated += __builtin_popcountll(
-            sums.touched[w] & ~leaf.weight->getValueMask().template getWord<std::uint64_t>(w));
-      mark(leaf.tsdf);
-      mark(leaf.weight);
-      mark(leaf.instance);
-      mark(leaf.instance_weight);
-      mark(leaf.color);
+      activated += mark_observed(leaf, sums.touched, true);
       std::fill_n(sums.touched, kMaskWords, 0);
     }
     newly_observed += activated;

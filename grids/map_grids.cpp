@@ -4,6 +4,21 @@
 
 namespace pvdb {
 
+std::size_t mark_observed(const LeafSet& leaf, const std::uint64_t* words, bool with_color) {
+  std::size_t newly = 0;
+  for (int w = 0; w < 8; ++w) {
+    if (!words[w]) continue;
+    newly +=
+        __builtin_popcountll(words[w] & ~leaf.weight->getValueMask().getWord<std::uint64_t>(w));
+    auto mark = [&](auto* node) {
+      if (node) node->getValueMask().template getWord<std::uint64_t>(w) |= words[w];
+    };
+    mark(leaf.tsdf), mark(leaf.weight), mark(leaf.instance), mark(leaf.instance_weight);
+    if (with_color) mark(leaf.color);
+  }
+  return newly;
+}
+
 MapGrids MapGrids::create(const MapSettings& settings) {
   openvdb::initialize();
   MapGrids m;

@@ -27,6 +27,11 @@ struct LeafSet {
   openvdb::Vec3STree::LeafNodeType* color = nullptr;  // null when the map has no colour
 };
 
+// Marks the voxels whose bits are set in `words` (8 words; bit n of the mask = voxel offset n)
+// active in the leaf's tsdf, weight, instance and instance_weight, and in its colour when
+// `with_color` (and the map has colour). Returns how many were not active before (newly observed).
+std::size_t mark_observed(const LeafSet& leaf, const std::uint64_t* words, bool with_color);
+
 struct MapGrids {
   MapSettings settings;
   openvdb::FloatGrid::Ptr tsdf, weight, instance_weight;

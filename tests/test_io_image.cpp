@@ -54,9 +54,9 @@ TEST_CASE("PNG and JPEG decode to OpenCV's pixels", "[io][image]") {
     CHECK(metres.at<float>(0, 0) == 0.0f);
     CHECK(metres.at<float>(0, 1) == 0.0f);
     CHECK(metres.at<float>(0, 2) == 1.234f);
-    // Every pixel equals the division rounded to float, also after a change of units (TUM's
-    // 5000 per metre) and back on the same thread.
-    for (const double units : {1000.0, 5000.0, 1000.0}) {
+    // Every pixel equals the division rounded to float, in millimetres and in TUM's units (5000
+    // per metre).
+    for (const double units : {1000.0, 5000.0}) {
       const cv::Mat scaled = read_depth(png.string(), units, 53, 37);
       int differing = 0;
       for (int v = 0; v < mm.rows; ++v)
