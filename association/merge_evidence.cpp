@@ -63,7 +63,8 @@ PairEvidence pair_evidence(const Contingency& table,
 
 bool should_merge(int together, int apart, int matched_a, int matched_b,
                   const MergeOptions& options) {
-  return together >= options.min_together && together >= options.apart_ratio * apart &&
+  return together > 0 && together >= options.min_together &&
+         together >= options.apart_ratio * apart &&
          std::min(matched_a, matched_b) >= options.min_matched_frames;
 }
 

@@ -37,7 +37,8 @@ PairEvidence pair_evidence(const Contingency& table,
                            const std::vector<std::int32_t>& instance_for_detection,
                            const MergeOptions& options);
 
-// The merge decision on a pair's counts and the frames each id of the pair was matched in.
+// The merge decision on a pair's counts and the frames each id of the pair was matched in. A pair
+// never covered together (together == 0) never merges, whatever min_together says.
 bool should_merge(int together, int apart, int matched_a, int matched_b,
                   const MergeOptions& options);
 

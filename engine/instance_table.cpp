@@ -48,7 +48,10 @@ void InstanceTable::set_voxel_counts(const std::vector<std::int64_t>& counts) {
     r.voxels = static_cast<std::size_t>(r.id) < counts.size() ? counts[r.id] : 0;
 }
 
-void InstanceTable::count_together(std::int32_t a, std::int32_t b) { ++pairs_[{a, b}].together; }
+void InstanceTable::count_together(std::int32_t a, std::int32_t b) {
+  ++pairs_[{a, b}].together;
+  together_.insert({a, b});
+}
 
 void InstanceTable::count_apart(std::int32_t a, std::int32_t b) { ++pairs_[{a, b}].apart; }
 
@@ -64,18 +67,27 @@ void InstanceTable::merge(std::int32_t from, std::int32_t into) {
   t.first_frame = std::min(t.first_frame, f.first_frame);
   t.last_frame = std::max(t.last_frame, f.last_frame);
   f.merged_into = into;
-  std::map<std::pair<std::int32_t, std::int32_t>, PairCounts> moved;
-  for (const auto& [pair, counts] : pairs_) {
+  std::vector<std::pair<std::pair<std::int32_t, std::int32_t>, PairCounts>> of_from;
+  for (auto it = pairs_.begin(); it != pairs_.end();) {
+    if (it->first.first != from && it->first.second != from) {
+      ++it;
+      continue;
+    }
+    of_from.emplace_back(*it);
+    together_.erase(it->first);
+    it = pairs_.erase(it);
+  }
+  for (const auto& [pair, counts] : of_from) {
     std::pair<std::int32_t, std::int32_t> p = pair;
     if (p.first == from) p.first = into;
     if (p.second == from) p.second = into;
     if (p.first == p.second) continue;
     if (p.first > p.second) std::swap(p.first, p.second);
-    PairCounts& c = moved[p];
+    PairCounts& c = pairs_[p];
     c.together += counts.together;
     c.apart += counts.apart;
+    if (c.together > 0) together_.insert(p);
   }
-  pairs_ = std::move(moved);
 }
 
 int InstanceTable::class_of(std::int32_t id, double threshold) const {
@@ -157,6 +169,7 @@ InstanceTable InstanceTable::from_json(const nlohmann::json& j, const std::strin
       if (!(a > 0 && a < b && b <= static_cast<std::int32_t>(table.records_.size())))
         throw InputError(source, "malformed instance table: pair of ids out of range");
       table.pairs_[{a, b}] = {p.at(2).get<int>(), p.at(3).get<int>()};
+      if (p.at(2).get<int>() > 0) table.together_.insert({a, b});
     }
   } catch (const nlohmann::json::exception& e) {
     throw InputError(source, std::string("malformed instance table: ") + e.what());

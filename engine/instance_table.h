@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <map>
 #include <nlohmann/json_fwd.hpp>
+#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -46,8 +47,14 @@ class InstanceTable {
   const std::map<std::pair<std::int32_t, std::int32_t>, PairCounts>& pair_counts() const {
     return pairs_;
   }
+  // The pairs with together > 0 (sorted): the only ones a merge rule needing covered-together
+  // frames has to look at, a few among the many pairs only ever seen apart.
+  const std::set<std::pair<std::int32_t, std::int32_t>>& together_pairs() const {
+    return together_;
+  }
   // Moves `from` into `into`: class votes summed, voxel count moved, frames widened, `from`
   // marked merged_into; pair counts of `from` go to `into` (summed), the pair itself dropped.
+  // O(pairs) for the scan, O(pairs of `from` x log pairs) for the moves.
   void merge(std::int32_t from, std::int32_t into);
 
   // Paper eq. 2: the category with the most votes when its share exceeds `threshold`, else 0.
@@ -74,6 +81,7 @@ class InstanceTable {
   std::vector<char> thing_flags_{0};
   std::map<int, std::int32_t> stuff_ids_;
   std::map<std::pair<std::int32_t, std::int32_t>, PairCounts> pairs_;
+  std::set<std::pair<std::int32_t, std::int32_t>> together_;  // keys of pairs_ with together > 0
 };
 
 }  // namespace pvdb

@@ -523,10 +523,13 @@ namespace {
 
 // Per-thread changes of voxel counts by id: a flat array over the ids (the table's ids are dense
 // from 1), with a map for ids outside it (negative or implausibly large ids from a foreign map).
+// The same for the leaf origins where an id gained voxels.
 struct CountChanges {
   static constexpr std::int32_t kFlatIds = 1 << 22;
   std::vector<std::int64_t> flat;
   std::map<std::int32_t, std::int64_t> other;
+  std::vector<openvdb::CoordBBox> gained_flat;
+  std::map<std::int32_t, openvdb::CoordBBox> gained_other;
   void add(std::int32_t id, std::int64_t delta) {
     if (id < 0 || id >= kFlatIds) {
       other[id] += delta;
@@ -535,14 +538,23 @@ struct CountChanges {
     if (static_cast<std::size_t>(id) >= flat.size()) flat.resize(std::size_t(id) * 2 + 16, 0);
     flat[id] += delta;
   }
+  void gain(std::int32_t id, const openvdb::Coord& origin) {
+    if (id < 0 || id >= kFlatIds) {
+      gained_other[id].expand(origin);
+      return;
+    }
+    if (static_cast<std::size_t>(id) >= gained_flat.size())
+      gained_flat.resize(std::size_t(id) * 2 + 16);
+    gained_flat[id].expand(origin);
+  }
 };
 
 }  // namespace
 
-std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
-    const std::vector<LeafSet>& leaves, const SegmentBuffer& voxel_segment,
-    const LabelledMasks& labelled, const std::vector<std::int32_t>& instance_of_segment,
-    VoteWeight weighting, VoteRule rule) {
+VoteChanges vote_instances(const std::vector<LeafSet>& leaves, const SegmentBuffer& voxel_segment,
+                           const LabelledMasks& labelled,
+                           const std::vector<std::int32_t>& instance_of_segment,
+                           VoteWeight weighting, VoteRule rule) {
   tbb::enumerable_thread_specific<CountChanges> changes;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
     CountChanges& local = changes.local();
@@ -564,6 +576,7 @@ std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
           if (ids[n] != before) {
             local.add(before, -1);
             local.add(ids[n], 1);
+            local.gain(ids[n], leaves[li].instance->origin());
           }
         }
     }
@@ -578,9 +591,21 @@ std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
   }
   for (std::size_t id = 0; id < flat.size(); ++id)
     if (flat[id] != 0) other[static_cast<std::int32_t>(id)] += flat[id];
-  std::vector<std::pair<std::int32_t, std::int64_t>> out;
+  VoteChanges out;
   for (const auto& [id, delta] : other)
-    if (delta != 0 && id != 0) out.emplace_back(id, delta);
+    if (delta != 0 && id != 0) out.counts.emplace_back(id, delta);
+  // Box unions: independent of the split too.
+  std::vector<openvdb::CoordBBox> gained;
+  std::map<std::int32_t, openvdb::CoordBBox> gained_other;
+  for (const CountChanges& c : changes) {
+    if (c.gained_flat.size() > gained.size()) gained.resize(c.gained_flat.size());
+    for (std::size_t id = 0; id < c.gained_flat.size(); ++id) gained[id].expand(c.gained_flat[id]);
+    for (const auto& [id, box] : c.gained_other) gained_other[id].expand(box);
+  }
+  for (std::size_t id = 0; id < gained.size(); ++id)
+    if (!gained[id].empty()) gained_other[static_cast<std::int32_t>(id)].expand(gained[id]);
+  for (const auto& [id, box] : gained_other)
+    if (id != 0) out.gained.emplace_back(id, box);
   return out;
 }
 
@@ -601,10 +626,40 @@ std::int64_t relabel_instances(MapGrids& grids, const std::vector<std::int32_t>&
   return relabelled;
 }
 
-std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into) {
-  std::vector<std::int32_t> table(static_cast<std::size_t>(from) + 1, 0);
-  table[from] = into;
-  return relabel_instances(grids, table);
+std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into,
+                              const openvdb::CoordBBox& origins) {
+  if (origins.empty()) return 0;
+  // Past this many leaf cells in the box, one pass over every leaf is cheaper than probing.
+  constexpr std::int64_t kMaxProbes = 1 << 16;
+  // Each side at most kMaxProbes cells first, so that the product cannot overflow.
+  std::int64_t cells = 1;
+  for (int axis = 0; axis < 3 && cells <= kMaxProbes; ++axis)
+    cells *= (std::int64_t(origins.max()[axis]) - origins.min()[axis]) / kLeafDim + 1;
+  if (cells > kMaxProbes) {
+    std::vector<std::int32_t> table(static_cast<std::size_t>(from) + 1, 0);
+    table[from] = into;
+    return relabel_instances(grids, table);
+  }
+  std::vector<openvdb::Int32Tree::LeafNodeType*> held;
+  openvdb::Int32Tree& tree = grids.instance->tree();
+  for (int x = origins.min().x(); x <= origins.max().x(); x += kLeafDim)
+    for (int y = origins.min().y(); y <= origins.max().y(); y += kLeafDim)
+      for (int z = origins.min().z(); z <= origins.max().z(); z += kLeafDim)
+        if (auto* leaf = tree.probeLeaf(openvdb::Coord(x, y, z))) held.push_back(leaf);
+  std::atomic<std::int64_t> relabelled{0};
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, held.size()), [&](const auto& range) {
+    std::int64_t here = 0;
+    for (std::size_t i = range.begin(); i != range.end(); ++i) {
+      std::int32_t* ids = held[i]->buffer().data();
+      for (int n = 0; n < kLeafVoxels; ++n)
+        if (ids[n] == from) {
+          ids[n] = into;
+          ++here;
+        }
+    }
+    relabelled += here;
+  });
+  return relabelled;
 }
 
 std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(
@@ -651,6 +706,23 @@ std::vector<std::int64_t> count_instance_voxels(const MapGrids& grids) {
     counts[id] += static_cast<std::int64_t>(it.getVoxelCount());
   }
   return counts;
+}
+
+std::vector<openvdb::CoordBBox> instance_extents(const MapGrids& grids) {
+  std::vector<openvdb::CoordBBox> extents(1);
+  for (auto it = grids.instance->tree().cbeginValueOn(); it; ++it) {
+    const std::int32_t id = *it;
+    if (id <= 0) continue;
+    if (static_cast<std::size_t>(id) >= extents.size()) extents.resize(id + 1);
+    const openvdb::CoordBBox box = it.getBoundingBox();
+    extents[id].expand(openvdb::Coord(box.min().x() & ~(kLeafDim - 1),
+                                      box.min().y() & ~(kLeafDim - 1),
+                                      box.min().z() & ~(kLeafDim - 1)));
+    extents[id].expand(openvdb::Coord(box.max().x() & ~(kLeafDim - 1),
+                                      box.max().y() & ~(kLeafDim - 1),
+                                      box.max().z() & ~(kLeafDim - 1)));
+  }
+  return extents;
 }
 
 }  // namespace pvdb

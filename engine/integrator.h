@@ -85,22 +85,29 @@ enum class VoteWeight {
   kTsdf,  // w = the voxel's TSDF weight after this frame (eq. 1 of the paper as written)
 };
 
+// What a vote pass changed, exact for any thread count: each id's voxel count (sorted by id, no
+// zero entries), and for each id that some voxel flipped to, the box of those voxels' leaf origins.
+struct VoteChanges {
+  std::vector<std::pair<std::int32_t, std::int64_t>> counts;
+  std::vector<std::pair<std::int32_t, openvdb::CoordBBox>> gained;  // sorted by id
+};
+
 // Pass 2: each visible voxel votes for instance_of_segment[its segment] (0 = no vote) with
 // weight w: same id -> W += w; different and W >= w -> W -= w; different and W < w -> flip.
-// Returns the change of each id's voxel count (sorted by id, no zero entries), exact for any
-// thread count.
 // `labelled` (as IntegrationResult::labelled) names the entries of voxel_segment to visit.
-std::vector<std::pair<std::int32_t, std::int64_t>> vote_instances(
-    const std::vector<LeafSet>& leaves, const SegmentBuffer& voxel_segment,
-    const LabelledMasks& labelled, const std::vector<std::int32_t>& instance_of_segment,
-    VoteWeight weighting, VoteRule rule);
+VoteChanges vote_instances(const std::vector<LeafSet>& leaves, const SegmentBuffer& voxel_segment,
+                           const LabelledMasks& labelled,
+                           const std::vector<std::int32_t>& instance_of_segment,
+                           VoteWeight weighting, VoteRule rule);
 
 // Gives every voxel holding an id i with 0 < i < into.size() and into[i] != 0 the id into[i]
 // (instance weights kept), in one parallel pass over the instance grid's leaves. Returns the
 // number of voxels relabelled.
 std::int64_t relabel_instances(MapGrids& grids, const std::vector<std::int32_t>& into);
-// The same for one instance `from` (> 0).
-std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into);
+// The same for one instance `from` (> 0) whose voxels all lie in leaves with origins inside
+// `origins`: only those leaves are visited (the whole grid when the box spans very many).
+std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into,
+                              const openvdb::CoordBBox& origins);
 
 // Face contacts of the ids flagged in `of` (index = id; ids beyond it unflagged): for each voxel
 // holding a flagged id and each of its 6 neighbours holding another positive id, one count for
@@ -110,6 +117,9 @@ std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(
 
 // Voxels per instance id over the whole map (index = id, size = max id + 1).
 std::vector<std::int64_t> count_instance_voxels(const MapGrids& grids);
+// Per instance id, the box of the leaf origins of the voxels holding it (index = id, size = max
+// id + 1; an id holding none has an empty box).
+std::vector<openvdb::CoordBBox> instance_extents(const MapGrids& grids);
 
 // The eq. 1 transition on one voxel's (id, W) pair. Inline: vote_instances runs it per voxel.
 inline void vote_once(std::int32_t& id, float& weight, std::int32_t observed, float w,

@@ -92,6 +92,10 @@ struct Mapper::Impl {
   // Observed (active) voxels, kept up to date by each frame's pass 1 instead of a count over the
   // whole map (what a per-frame log would otherwise pay on a map of 10^8 voxels).
   std::size_t observed_voxels = 0;
+  // Per instance id, a box holding the leaf origins of all its voxels (kept by the votes and
+  // merges), so that merging an id visits its leaves, not the whole map.
+  std::vector<openvdb::CoordBBox> extents;
+  std::size_t leaves = 0;  // allocated leaves, kept as observed_voxels is
 
   explicit Impl(const MapperOptions& o) : options(o) {
     MapSettings s;
@@ -100,11 +104,32 @@ struct Mapper::Impl {
     s.with_color = o.with_color;
     grids = MapGrids::create(s);
   }
+
   Impl(const MapperOptions& o, MapGrids g, InstanceTable t)
       : options(o),
         grids(std::move(g)),
         instances(std::move(t)),
-        observed_voxels(grids.observed_voxel_count()) {}
+        observed_voxels(grids.observed_voxel_count()),
+        extents(instance_extents(grids)),
+        leaves(grids.leaf_count()) {}
+
+  // Prunes the frame's created leaves that stayed unobserved; returns how many it removed.
+  std::size_t prune_created(const std::vector<openvdb::Coord>& created) {
+    const std::size_t removed = grids.prune_unobserved(created);
+    leaves += created.size() - removed;
+    return removed;
+  }
+
+  openvdb::CoordBBox& extent(std::int32_t id) {
+    if (static_cast<std::size_t>(id) >= extents.size()) extents.resize(std::size_t(id) + 1);
+    return extents[id];
+  }
+  // Records that `from`'s voxels now hold `into`.
+  void move_extent(std::int32_t from, std::int32_t into) {
+    const openvdb::CoordBBox box = extent(from);
+    extent(into).expand(box);
+    extent(from) = openvdb::CoordBBox();
+  }
 };
 
 namespace {
@@ -121,7 +146,9 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
   int merges = 0;
   for (bool again = true; again;) {
     again = false;
-    for (const auto& [pair, counts] : m.instances.pair_counts()) {
+    // should_merge needs covered-together frames: only those pairs can pass.
+    for (const auto& pair : m.instances.together_pairs()) {
+      const PairCounts& counts = m.instances.pair_counts().at(pair);
       const InstanceRecord* a = m.instances.find(pair.first);
       const InstanceRecord* b = m.instances.find(pair.second);
       if (!association::should_merge(counts.together, counts.apart,
@@ -132,7 +159,8 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
       if (m.instances.class_of(a->id, 0.0) != m.instances.class_of(b->id, 0.0)) continue;
       const bool b_absorbs = b->voxels > a->voxels;
       const std::int32_t from = b_absorbs ? a->id : b->id, into = b_absorbs ? b->id : a->id;
-      relabel_instance(m.grids, from, into);
+      relabel_instance(m.grids, from, into, m.extent(from));
+      m.move_extent(from, into);
       m.instances.merge(from, into);  // invalidates the pair iteration
       ++merges;
       again = true;
@@ -208,7 +236,8 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
       vote_instances(leaves, pass1.voxel_segment, pass1.labelled, instance_of_segment,
                      o.tsdf_vote_weight ? VoteWeight::kTsdf : VoteWeight::kOne,
                      o.released_vote ? VoteRule::kReleased : VoteRule::kPaper);
-  for (const auto& [id, delta] : changes) m.instances.add_voxels(id, delta);
+  for (const auto& [id, delta] : changes.counts) m.instances.add_voxels(id, delta);
+  for (const auto& [id, box] : changes.gained) m.extent(id).expand(box);
   if (o.merge_instances)
     stats.merges = merge_covered_instances(m, pass1.contingency, matched.instance_for_detection);
   stats.vote_ms = ms_since(t1);
@@ -253,6 +282,7 @@ int Mapper::absorb_fragments() {
   for (const auto& [id, best] : host) {
     into[id] = best.second;
     m.instances.merge(id, best.second);
+    m.move_extent(id, best.second);
   }
   if (!host.empty()) relabel_instances(m.grids, into);
   return static_cast<int>(host.size());
@@ -262,7 +292,7 @@ int Mapper::finish() { return impl_->options.absorb_fragments ? absorb_fragments
 
 const MapperOptions& Mapper::options() const { return impl_->options; }
 const InstanceTable& Mapper::instances() const { return impl_->instances; }
-std::size_t Mapper::leaf_count() const { return impl_->grids.leaf_count(); }
+std::size_t Mapper::leaf_count() const { return impl_->leaves; }
 std::size_t Mapper::observed_voxel_count() const { return impl_->observed_voxels; }
 std::size_t Mapper::core_memory_bytes() const { return impl_->grids.core_memory_bytes(); }
 std::size_t Mapper::memory_bytes() const { return impl_->grids.memory_bytes(); }
@@ -356,14 +386,14 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   stats.integrate_ms = ms_since(t0);
   m.observed_voxels += pass1.newly_observed;
   if (!seg) {
-    stats.band_leaves -= m.grids.prune_unobserved(created);
+    stats.band_leaves -= m.prune_created(created);
     return stats;
   }
 
   associate_and_vote(m, leaves, pass1,
                      {&seg->segments, &labels, &pixels, min_pixels, in.frame_number}, stats);
   m.segment_scratch = std::move(pass1.voxel_segment);
-  stats.band_leaves -= m.grids.prune_unobserved(created);
+  stats.band_leaves -= m.prune_created(created);
   return stats;
 }
 
@@ -433,7 +463,7 @@ FrameStats Mapper::integrate(const PointFrameInput& in) {
                         static_cast<double>(o.min_segment_points), in.frame_number},
                        stats);
   m.segment_scratch = std::move(pass1.voxel_segment);
-  stats.band_leaves -= m.grids.prune_unobserved(created);
+  stats.band_leaves -= m.prune_created(created);
   return stats;
 }
 
@@ -503,6 +533,8 @@ Mapper Mapper::resume(const std::filesystem::path& path, const MapperOptions& op
   mapper.impl_->observed_voxels = mapper.impl_->grids.observed_voxel_count();
   mapper.impl_->instances = InstanceTable::from_json(table, path.string());
   mapper.impl_->instances.set_voxel_counts(count_instance_voxels(mapper.impl_->grids));
+  mapper.impl_->extents = instance_extents(mapper.impl_->grids);
+  mapper.impl_->leaves = mapper.impl_->grids.leaf_count();
   return mapper;
 }
 

@@ -206,6 +206,9 @@ TEST_CASE("merge evidence: one detection covering two targets, two detections ho
   CHECK_THROWS_AS(pair_evidence(t, {1}, o), std::invalid_argument);
 
   CHECK_FALSE(should_merge(2, 0, 9, 9, o));
+  o.min_together = 0;
+  CHECK_FALSE(should_merge(0, 0, 9, 9, o));  // never covered together
+  o.min_together = 3;
   CHECK(should_merge(3, 0, 9, 9, o));
   CHECK(should_merge(3, 1, 9, 9, o));
   CHECK_FALSE(should_merge(5, 2, 9, 9, o));

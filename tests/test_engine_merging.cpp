@@ -96,6 +96,45 @@ TEST_CASE("instance contacts count face neighbours of the flagged ids", "[panopt
   }
 }
 
+TEST_CASE("instance extents box the leaves holding each id; a merge relabels only those",
+          "[panoptic][merging]") {
+  MapSettings settings;
+  settings.with_color = false;
+  MapGrids grids = MapGrids::create(settings);
+  auto& ids = grids.instance->tree();
+  // Id 4 in the leaves at (0,0,0), (8,0,16) and (-8,0,0); id 6 twice in the leaf at (40,40,40).
+  ids.setValue({1, 2, 3}, 4);
+  ids.setValue({9, 7, 17}, 4);
+  ids.setValue({-1, 0, 0}, 4);
+  ids.setValue({40, 41, 47}, 6);
+  ids.setValue({42, 40, 40}, 6);
+  const std::vector<openvdb::CoordBBox> extents = instance_extents(grids);
+  REQUIRE(extents.size() == 7);
+  CHECK(extents[4] == openvdb::CoordBBox({-8, 0, 0}, {8, 0, 16}));
+  CHECK(extents[6] == openvdb::CoordBBox({40, 40, 40}, {40, 40, 40}));
+  CHECK(extents[5].empty());
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    MapGrids copy = MapGrids::create(settings);
+    copy.instance->setTree(grids.instance->tree().copy());
+    // Id 4's three voxels become 6; the probe visits only the leaves in id 4's box.
+    CHECK(relabel_instance(copy, 4, 6, extents[4]) == 3);
+    CHECK(copy.instance->tree().getValue({9, 7, 17}) == 6);
+    CHECK(copy.instance->tree().getValue({-1, 0, 0}) == 6);
+    CHECK(count_instance_voxels(copy)[6] == 5);
+    // A box that misses a leaf of the id leaves it: the box is what the caller promises.
+    copy.instance->setTree(grids.instance->tree().copy());
+    CHECK(relabel_instance(copy, 4, 6, openvdb::CoordBBox({0, 0, 0}, {8, 0, 16})) == 2);
+    CHECK(copy.instance->tree().getValue({-1, 0, 0}) == 4);
+    // A box too large to probe leaf by leaf falls back to one pass over every leaf.
+    copy.instance->setTree(grids.instance->tree().copy());
+    const openvdb::CoordBBox huge({-(1 << 20), -(1 << 20), -(1 << 20)},
+                                  {1 << 20, 1 << 20, 1 << 20});
+    CHECK(relabel_instance(copy, 4, 6, huge) == 3);
+    CHECK(relabel_instance(copy, 6, 4, openvdb::CoordBBox()) == 0);  // empty box: nothing held
+  }
+}
+
 TEST_CASE("a fragment few later frames matched joins the instance of its class it touches",
           "[panoptic][fragments]") {
   const Eigen::Vector3d left(-0.2, 0, 1.5), right(0.2, 0, 1.5);

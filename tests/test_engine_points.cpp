@@ -232,8 +232,9 @@ TEST_CASE("point frames: the same map and instances with 1 and 2 threads",
       mapper.save(path);
       maps.push_back(load_map(path));
       tables.push_back(mapper.instances_json().dump());
-      // The count kept frame by frame equals a count over the whole saved map.
+      // The counts kept frame by frame equal counts over the whole saved map.
       CHECK(mapper.observed_voxel_count() == maps.back().grids.weight->activeVoxelCount());
+      CHECK(mapper.leaf_count() == maps.back().grids.tsdf->tree().leafCount());
     }
     INFO("carve " << carve);
     pvdb::testing::require_same_grids(maps[0].grids, maps[1].grids);

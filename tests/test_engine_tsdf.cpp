@@ -169,8 +169,9 @@ TEST_CASE("same map whatever the thread count, and .vdb round trip voxel for vox
     const auto path = dir / ("map" + std::to_string(threads) + ".vdb");
     mapper.save(path);
     maps.push_back(load_map(path));
-    // The count kept frame by frame equals a count over the whole saved map.
+    // The counts kept frame by frame equal counts over the whole saved map.
     CHECK(mapper.observed_voxel_count() == maps.back().grids.weight->activeVoxelCount());
+    CHECK(mapper.leaf_count() == maps.back().grids.tsdf->tree().leafCount());
     // The loaded map meshes exactly as the live one.
     const Mesh live = mapper.mesh(), loaded = Mapper::load(path).mesh();
     REQUIRE(live.vertices.size() == loaded.vertices.size());

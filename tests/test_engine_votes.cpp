@@ -244,6 +244,35 @@ TEST_CASE("instance table JSON round trip keeps votes, frames and stuff ids", "[
   REQUIRE_THROWS_WITH(InstanceTable::from_json(bad, "broken.json"), Catch::Contains("broken.json"));
 }
 
+TEST_CASE("merging moves the pair counts of the merged id; covered-together pairs are listed",
+          "[votes][merging]") {
+  InstanceTable t;
+  for (int i = 0; i < 5; ++i) t.create_thing(0);  // ids 1..5
+  t.count_apart(1, 2);
+  t.count_together(2, 3);
+  t.count_together(2, 3);
+  t.count_apart(2, 3);
+  t.count_apart(3, 4);
+  t.count_apart(2, 4);
+  t.count_together(4, 5);
+  using Pairs = std::set<std::pair<std::int32_t, std::int32_t>>;
+  CHECK(t.together_pairs() == Pairs{{2, 3}, {4, 5}});
+  // 3 into 2: (2,3) is dropped; (3,4) joins (2,4); the others stay.
+  t.merge(3, 2);
+  CHECK(t.pair_counts().size() == 3);
+  CHECK(t.pair_counts().at({1, 2}).apart == 1);
+  CHECK(t.pair_counts().at({2, 4}).apart == 2);
+  CHECK(t.pair_counts().at({2, 4}).together == 0);
+  CHECK(t.together_pairs() == Pairs{{4, 5}});
+  // 5 into 1: (4,5) becomes (1,4), still covered together; the round trip keeps the list.
+  t.merge(5, 1);
+  CHECK(t.pair_counts().at({1, 4}).together == 1);
+  CHECK(t.together_pairs() == Pairs{{1, 4}});
+  const InstanceTable back = InstanceTable::from_json(t.to_json(0.45), "instances.json");
+  CHECK(back.together_pairs() == t.together_pairs());
+  CHECK(back.pair_counts().size() == t.pair_counts().size());
+}
+
 TEST_CASE("saved map reloads the same instance table and labels", "[votes][json]") {
   const std::vector<Primitive> scene{{Primitive::kPlane, {0, 0, 2.0}, {0, 0, -1}, 1},
                                      {Primitive::kBox, {-0.3, -0.3, 1.4}, {0.3, 0.3, 1.6}, 2}};
