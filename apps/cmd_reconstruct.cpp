@@ -137,6 +137,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--class-weight", as.lap.class_weight},
           {"--containment", as.lap.containment},
           {"--parted-ratio", as.lap.parted_ratio},
+          {"--part-min-whole", as.lap.part_min_whole},
           {"--merge", o.merge_instances},
           {"--merge-margin", o.merge.union_margin},
           {"--merge-min-frames", o.merge.min_matched_frames},

@@ -43,6 +43,11 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "lap: a part joins its target when the target was seen whole more than this many "
                  "times as often as in parts")
       ->capture_default_str();
+  cmd.add_option("--part-min-whole", base.association.lap.part_min_whole,
+                 "lap: a part joins only a target matched whole in at least this many frames (a "
+                 "young target may hold two objects: its part starts an instance)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd.add_option("--lap-union", lap_union,
                  "lap: IoU union over what the map knows (known: mapped detection voxels, target "
                  "voxels at labelled pixels) | all (every visible voxel, as hungarian)")

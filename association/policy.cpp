@@ -97,8 +97,10 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
       if (other == d || matched[other] != best || !same_category) continue;
       parted[best] = 1;
       const bool seen_whole =
-          evidence && history(evidence->target_whole_frames, best) >
-                          lap.parted_ratio * history(evidence->target_parted_frames, best);
+          evidence &&
+          history(evidence->target_whole_frames, best) >
+              lap.parted_ratio * history(evidence->target_parted_frames, best) &&
+          history(evidence->target_whole_frames, best) >= lap.part_min_whole;
       if (seen_whole) {
         column[d] = best;
         result.likelihood[d] = result.score[d] = s(d, best);

@@ -31,9 +31,10 @@
 //      voxels in one target that another detection of the same category matched this frame is a
 //      part of that target: the 2D segmenter split one object, or the map holds two objects under
 //      one id. History tells them apart: it joins the target when the target was seen whole
-//      (matched with no such part) in more than parted_ratio times as many frames as in parts;
-//      otherwise it starts a new instance, whose votes let the map separate the two. The frame's
-//      whole and parted targets are reported back.
+//      (matched with no such part) in more than parted_ratio times as many frames as in parts
+//      and in at least part_min_whole frames (a target with no such history may be two objects
+//      one detection first covered); otherwise it starts a new instance, whose votes let the map
+//      separate the two. The frame's whole and parted targets are reported back.
 #include <cstdint>
 #include <map>
 #include <string>
@@ -61,6 +62,7 @@ struct LapOptions {
   double containment = 0.8;   // share of N'_d inside a target matched this frame; 0 = off
   bool known_union = true;    // IoU' over N'_d, M'_t; false: the raw N_d, M_t of every method
   double parted_ratio = 3.0;  // a part joins when whole frames > parted_ratio x parted frames
+  int part_min_whole = 2;     // ... and only a target matched whole in at least this many frames
 };
 
 // What the map knows beyond this frame's contingency, for Method::kLap: the category of each

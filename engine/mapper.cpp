@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
@@ -67,6 +68,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"lap_class_weight", association.lap.class_weight},
           {"lap_containment", association.lap.containment},
           {"lap_parted_ratio", association.lap.parted_ratio},
+          {"lap_part_min_whole", association.lap.part_min_whole},
           {"lap_union", association.lap.known_union ? "known" : "all"},
           {"merge_instances", merge_instances},
           {"absorb_fragments", absorb_fragments},
@@ -205,6 +207,7 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
   for (std::int32_t id : matched.whole_targets) m.instances.count_seen(id, true);
   for (std::int32_t id : matched.parted_targets) m.instances.count_seen(id, false);
   std::vector<std::int32_t> instance_of_segment(segments.size(), 0);
+  std::map<std::pair<std::int32_t, int>, double> thing_votes;  // (id, category) -> votes
   for (std::size_t s = 0; s < segments.size(); ++s) {
     const Segment& segment = segments[s];
     if (segment.is_thing) {
@@ -221,11 +224,19 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
       instance_of_segment[s] = m.instances.stuff_id(segment.category_id, f.frame_number);
       ++stats.stuff_segments;
     }
-    if (instance_of_segment[s] != 0) {
-      m.instances.vote(instance_of_segment[s], segment.category_id,
-                       o.scores_as_votes ? segment.score : 1.0, f.frame_number);
+    if (instance_of_segment[s] == 0) continue;
+    const double votes = o.scores_as_votes ? segment.score : 1.0;
+    if (segment.is_thing) {
+      double& best = thing_votes[{instance_of_segment[s], segment.category_id}];
+      best = std::max(best, votes);
+    } else {
+      m.instances.vote(instance_of_segment[s], segment.category_id, votes, f.frame_number);
     }
   }
+  // Eq. 2 counts one vote per thing instance and frame: the parts of a split object that joined
+  // their target (same category) vote once between them, with the best score.
+  for (const auto& [key, votes] : thing_votes)
+    m.instances.vote(key.first, key.second, votes, f.frame_number);
   stats.detections = labels.num_detections;
   stats.targets = static_cast<int>(pass1.contingency.targets.size());
   stats.matches = matched.matches;

@@ -153,6 +153,19 @@ TEST_CASE("a part of a split detection joins its target only when the target is 
   CHECK(r.instance_for_detection == Ids{3, 3});
   e.target_parted_frames = {3};  // whole 8 < 3 x 3: too often in parts, the part starts its own
   CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 0});
+  // A target matched whole in one frame only, with no part: too young to tell one object split
+  // from two objects a first detection covered, so the part starts its own (default 2 frames).
+  CHECK(o.lap.part_min_whole == 2);
+  e.target_whole_frames = {1};
+  e.target_parted_frames = {0};
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 0});
+  e.target_whole_frames = {2};
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 3});
+  o.lap.part_min_whole = 0;
+  e.target_whole_frames = {1};
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 3});
+  o.lap.part_min_whole = 2;
+  e.target_whole_frames = {8};
   e.target_parted_frames = {1};
   t.detection_size = {40, 13};  // 10 of 13 = 77 % inside: below the default 80 %
   CHECK(associate(t, o, &e).instance_for_detection == Ids{3, 0});

@@ -234,3 +234,31 @@ TEST_CASE("merging gives the same map and table with 1 and 2 threads", "[panopti
   pvdb::testing::require_same_grids(maps[0].grids, maps[1].grids);
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("the parts of a split object that join their instance vote once a frame",
+          "[panoptic][votes]") {
+  // Frames 0-9 show the sofa as one detection; frames 10 and 11 split it at column 80 into two
+  // detections of the same class. The instance was matched whole in frames 1-9, more than 3x as
+  // often as in parts, so each right part joins it: one instance, one class vote per frame (12,
+  // not 14).
+  const std::vector<Primitive> scene{{Primitive::kBox, {-0.4, -0.25, 1.5}, {0.4, 0.25, 1.8}, 1}};
+  Mapper mapper(panoptic_options());
+  for (int i = 0; i < 12; ++i) {
+    const bool split = i >= 10;
+    std::vector<Labelled> labelled{{1, thing(kSofa)}};
+    if (split) labelled.push_back({-1, thing(kSofa)});
+    const FrameStats s = integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, labelled,
+                                            [split](cv::Mat& index, const cv::Mat&) {
+                                              cv::Mat right = index.colRange(80, index.cols);
+                                              if (split) right.setTo(1, right == 0);
+                                            });
+    REQUIRE(s.detections == (split ? 2 : 1));
+    CHECK(s.new_instances == (i == 0 ? 1 : 0));
+  }
+  const InstanceRecord* sofa = mapper.instances().find(1);
+  REQUIRE(sofa != nullptr);
+  CHECK(mapper.instances().size() == 1);
+  CHECK(sofa->whole_frames == 9);
+  CHECK(sofa->parted_frames == 2);
+  CHECK(sofa->class_votes == std::map<int, double>{{kSofa, 12.0}});
+}
