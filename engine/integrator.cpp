@@ -714,13 +714,7 @@ std::vector<openvdb::CoordBBox> instance_extents(const MapGrids& grids) {
     const std::int32_t id = *it;
     if (id <= 0) continue;
     if (static_cast<std::size_t>(id) >= extents.size()) extents.resize(id + 1);
-    const openvdb::CoordBBox box = it.getBoundingBox();
-    extents[id].expand(openvdb::Coord(box.min().x() & ~(kLeafDim - 1),
-                                      box.min().y() & ~(kLeafDim - 1),
-                                      box.min().z() & ~(kLeafDim - 1)));
-    extents[id].expand(openvdb::Coord(box.max().x() & ~(kLeafDim - 1),
-                                      box.max().y() & ~(kLeafDim - 1),
-                                      box.max().z() & ~(kLeafDim - 1)));
+    extents[id].expand(it.getBoundingBox() & ~(kLeafDim - 1));  // voxels -> leaf origins
   }
   return extents;
 }

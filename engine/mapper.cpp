@@ -107,13 +107,16 @@ struct Mapper::Impl {
     grids = MapGrids::create(s);
   }
 
-  Impl(const MapperOptions& o, MapGrids g, InstanceTable t)
-      : options(o),
-        grids(std::move(g)),
-        instances(std::move(t)),
-        observed_voxels(grids.observed_voxel_count()),
-        extents(instance_extents(grids)),
-        leaves(grids.leaf_count()) {}
+  // Takes a loaded map's grids and table, and counts once what the Mapper then keeps frame by
+  // frame: voxels per id, observed voxels, per-id extents, leaves.
+  void adopt(MapGrids g, InstanceTable t) {
+    grids = std::move(g);
+    instances = std::move(t);
+    instances.set_voxel_counts(count_instance_voxels(grids));
+    observed_voxels = grids.observed_voxel_count();
+    extents = instance_extents(grids);
+    leaves = grids.leaf_count();
+  }
 
   // Prunes the frame's created leaves that stayed unobserved; returns how many it removed.
   std::size_t prune_created(const std::vector<openvdb::Coord>& created) {
@@ -522,8 +525,9 @@ Mapper Mapper::load(const std::filesystem::path& path) {
   InstanceTable instances = table.contains("instances")
                                 ? InstanceTable::from_json(table, path.string())
                                 : InstanceTable();
-  instances.set_voxel_counts(count_instance_voxels(file.grids));
-  return Mapper(std::make_unique<Impl>(o, std::move(file.grids), std::move(instances)));
+  auto impl = std::make_unique<Impl>(o);
+  impl->adopt(std::move(file.grids), std::move(instances));
+  return Mapper(std::move(impl));
 }
 
 Mapper Mapper::resume(const std::filesystem::path& path, const MapperOptions& options) {
@@ -540,12 +544,7 @@ Mapper Mapper::resume(const std::filesystem::path& path, const MapperOptions& op
     throw InputError(path.string(), std::string("malformed instance table: ") + e.what());
   }
   Mapper mapper(options);
-  mapper.impl_->grids = std::move(file.grids);
-  mapper.impl_->observed_voxels = mapper.impl_->grids.observed_voxel_count();
-  mapper.impl_->instances = InstanceTable::from_json(table, path.string());
-  mapper.impl_->instances.set_voxel_counts(count_instance_voxels(mapper.impl_->grids));
-  mapper.impl_->extents = instance_extents(mapper.impl_->grids);
-  mapper.impl_->leaves = mapper.impl_->grids.leaf_count();
+  mapper.impl_->adopt(std::move(file.grids), InstanceTable::from_json(table, path.string()));
   return mapper;
 }
 
