@@ -140,8 +140,11 @@ struct Mapper::Impl {
 namespace {
 
 // Online merging: counts this frame's evidence, then merges every pair whose counts pass and
-// whose ids are both unmerged, of the same (winning) class; the id owning fewer voxels goes into
-// the other (equal: the higher id into the lower). Returns the number of merges.
+// whose ids are both unmerged; the id owning fewer voxels goes into the other (equal: the higher
+// id into the lower), and the summed votes decide the class. The parts' classes are not
+// compared: the class term of the LAP steers a mislabelled detection to the part that holds
+// its wrong class, so the two parts of one object often vote apart (a car seen as a truck).
+// Returns the number of merges.
 int merge_covered_instances(Mapper::Impl& m, const association::Contingency& table,
                             const std::vector<std::int32_t>& matched) {
   const association::MergeOptions& options = m.options.merge;
@@ -161,7 +164,6 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
                                      b->whole_frames + b->parted_frames, options))
         continue;
       if (a->merged_into != 0 || b->merged_into != 0) continue;
-      if (m.instances.class_of(a->id, 0.0) != m.instances.class_of(b->id, 0.0)) continue;
       const bool b_absorbs = b->voxels > a->voxels;
       const std::int32_t from = b_absorbs ? a->id : b->id, into = b_absorbs ? b->id : a->id;
       relabel_instance(m.grids, from, into, m.extent(from));

@@ -42,7 +42,7 @@ struct MapperOptions {
   double label_band = 0.0;  // |sdf| (metres) within which a voxel takes the pixel's label; 0 = truncation
   association::AssociationOptions association;
   association::OutlierOptions outliers;  // of detection voxels, before association
-  // Online merging of map instances that detections keep covering together (same class).
+  // Online merging of map instances that detections keep covering together (any classes).
   bool merge_instances = true;
   bool absorb_fragments = true;  // gated LAP: finish() runs absorb_fragments()
   int fragment_frames = 2;       // absorb: matched in at most this many frames after its first

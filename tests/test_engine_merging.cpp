@@ -1,5 +1,6 @@
 // Online instance merging through the Mapper: an object whose two halves were first seen apart
-// (so they got two ids) and then seen whole ends with one id holding the summed votes; the
+// (so they got two ids, of one class or two) and then seen whole ends with one id holding the
+// summed votes; the
 // merge is recorded and the result is the same for 1 and 2 threads. After the last frame, a
 // fragment that at most --fragment-frames later frames matched joins the instance of its class
 // it touches.
@@ -24,15 +25,16 @@ namespace {
 
 // A sofa-sized box straight ahead (x in [-0.4, 0.4] m at 1.5 m: pixel columns 41 to 118, split
 // at column 80 by x = 0). Frames 0-4 label only its left half, frames 5-9 only its right half
-// (the other half shows void), frames 10-13 all of it.
-Mapper run_sofa(bool merge) {
+// (the other half shows void) as `right_category`, frames 10-13 all of it as a sofa.
+Mapper run_sofa(bool merge, int right_category = kSofa) {
   const std::vector<Primitive> scene{{Primitive::kBox, {-0.4, -0.25, 1.5}, {0.4, 0.25, 1.8}, 1}};
   MapperOptions o = panoptic_options();
   o.merge_instances = merge;
   Mapper mapper(o);
   for (int i = 0; i < 14; ++i) {
+    const int category = i >= 5 && i < 10 ? right_category : kSofa;
     const FrameStats s =
-        integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, {{1, thing(kSofa)}},
+        integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, {{1, thing(category)}},
                            [i](cv::Mat& index, const cv::Mat&) {
                              if (i < 5)
                                index.colRange(80, index.cols).setTo(-1);
@@ -210,6 +212,20 @@ TEST_CASE("two ids of one object first seen apart merge into one with the summed
     }
   }
   CHECK(owned > 200);
+}
+
+TEST_CASE("two ids of one object merge though their votes give them different classes",
+          "[panoptic][merge]") {
+  // The right half was a chair in its 5 frames: two ids of two classes until the whole sofa
+  // covers both. The merged instance holds both ids' votes, and the sum decides its class.
+  const Mapper mapper = run_sofa(true, kChair);
+  const std::int32_t kept = mapper.sample({-0.2, 0, 1.5}).instance;
+  REQUIRE(kept != 0);
+  CHECK(mapper.sample({0.2, 0, 1.5}).instance == kept);
+  const InstanceRecord* survivor = mapper.instances().find(kept);
+  CHECK(survivor->class_votes == std::map<int, double>{{kChair, 5.0}, {kSofa, 9.0}});
+  CHECK(mapper.instances().class_of(kept, 0.45) == kSofa);
+  CHECK(mapper.instances().find(kept == 1 ? 2 : 1)->merged_into == kept);
 }
 
 TEST_CASE("merging gives the same map and table with 1 and 2 threads", "[panoptic][merge]") {
