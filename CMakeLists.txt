@@ -28,6 +28,7 @@ find_package(Blosc REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(TBB REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
+# imgcodecs: for the tests only (io/image.h encodes and decodes images without it).
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs imgproc)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)

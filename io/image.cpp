@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <stdexcept>
 #include <vector>
 
 #include "io/error.h"
@@ -177,5 +178,55 @@ cv::Mat depth_to_metres(const cv::Mat& raw, double units_per_metre) {
 cv::Mat read_color_rgb(const std::string& path) { return decode(path, Want::kColorRgb); }
 
 cv::Mat read_label_image(const std::string& path) { return decode(path, Want::kLabel); }
+
+std::vector<unsigned char> encode_png(const cv::Mat& image, int compression) {
+  const int type = image.type();
+  if (image.empty() || (type != CV_8UC1 && type != CV_16UC1 && type != CV_8UC3))
+    throw std::invalid_argument(
+        "encode_png: a non-empty 8/16-bit single-channel or 8-bit RGB image");
+  const cv::Mat pixels = image.isContinuous() ? image : image.clone();
+  std::unique_ptr<spng_ctx, decltype(&spng_ctx_free)> ctx(spng_ctx_new(SPNG_CTX_ENCODER),
+                                                          spng_ctx_free);
+  if (!ctx) throw std::runtime_error("PNG encoder: out of memory");
+  auto check = [](int code) {
+    if (code) throw std::runtime_error(std::string("PNG encoder: ") + spng_strerror(code));
+  };
+  check(spng_set_option(ctx.get(), SPNG_ENCODE_TO_BUFFER, 1));
+  check(spng_set_option(ctx.get(), SPNG_IMG_COMPRESSION_LEVEL, compression));
+  spng_ihdr ihdr{};
+  ihdr.width = static_cast<std::uint32_t>(pixels.cols);
+  ihdr.height = static_cast<std::uint32_t>(pixels.rows);
+  ihdr.bit_depth = type == CV_16UC1 ? 16 : 8;
+  ihdr.color_type = type == CV_8UC3 ? SPNG_COLOR_TYPE_TRUECOLOR : SPNG_COLOR_TYPE_GRAYSCALE;
+  check(spng_set_ihdr(ctx.get(), &ihdr));
+  // SPNG_FMT_PNG: the IHDR's format, 16-bit samples in host byte order (as decode_png reads them).
+  check(spng_encode_image(ctx.get(), pixels.data, pixels.total() * pixels.elemSize(), SPNG_FMT_PNG,
+                          SPNG_ENCODE_FINALIZE));
+  std::size_t size = 0;
+  int error = 0;
+  std::unique_ptr<void, decltype(&std::free)> buffer(spng_get_png_buffer(ctx.get(), &size, &error),
+                                                     std::free);
+  check(error);
+  if (!buffer) throw std::runtime_error("PNG encoder: no output");
+  const auto* begin = static_cast<const unsigned char*>(buffer.get());
+  return std::vector<unsigned char>(begin, begin + size);
+}
+
+std::vector<unsigned char> encode_jpeg(const cv::Mat& rgb, int quality) {
+  if (rgb.empty() || rgb.type() != CV_8UC3)
+    throw std::invalid_argument("encode_jpeg: a non-empty 8-bit RGB image");
+  if (quality < 1 || quality > 100) throw std::invalid_argument("encode_jpeg: quality in 1-100");
+  const cv::Mat pixels = rgb.isContinuous() ? rgb : rgb.clone();
+  std::unique_ptr<void, decltype(&tjDestroy)> tj(tjInitCompress(), tjDestroy);
+  if (!tj) throw std::runtime_error("JPEG encoder: out of memory");
+  unsigned char* out = nullptr;
+  unsigned long size = 0;
+  const int status = tjCompress2(tj.get(), pixels.data, pixels.cols, 0, pixels.rows, TJPF_RGB, &out,
+                                 &size, TJSAMP_420, quality, 0);
+  std::unique_ptr<unsigned char, decltype(&tjFree)> owned(out, tjFree);
+  if (status != 0)
+    throw std::runtime_error(std::string("JPEG encoder: ") + tjGetErrorStr2(tj.get()));
+  return std::vector<unsigned char>(out, out + size);
+}
 
 }  // namespace pvdb

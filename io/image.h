@@ -1,8 +1,11 @@
 #pragma once
-// Image decoding with checked sizes and types; every failure is an InputError naming the file.
+// Image decoding with checked sizes and types (every failure is an InputError naming the file),
+// and encoding to PNG and JPEG bytes. libspng and TurboJPEG, not OpenCV's imgcodecs: that library
+// pulls GDAL and ~120 shared libraries into every process, 0.14 s of dynamic linking a start.
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace pvdb {
 
@@ -22,5 +25,12 @@ cv::Mat read_color_rgb(const std::string& path);
 
 // A label image read unchanged (8/16-bit single channel or 8-bit 3-channel RGB order).
 cv::Mat read_label_image(const std::string& path);
+
+// PNG bytes of a CV_8UC1, CV_16UC1 or CV_8UC3 (RGB order) image, zlib level `compression` (0-9);
+// decoding them gives the same pixels back. Throws std::invalid_argument for another type or an
+// empty image, std::runtime_error when the encoder fails.
+std::vector<unsigned char> encode_png(const cv::Mat& image, int compression = 3);
+// JPEG bytes (4:2:0 chroma, `quality` 1-100) of a CV_8UC3 RGB image; throws as encode_png.
+std::vector<unsigned char> encode_jpeg(const cv::Mat& rgb, int quality);
 
 }  // namespace pvdb

@@ -3,24 +3,27 @@
 #include <cstdio>
 #include <cstring>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 #include <ostream>
 #include <sstream>
 
 #include "io/atomic_file.h"
 #include "io/error.h"
+#include "io/image.h"
 
 namespace pvdb::sim {
 
 namespace fs = std::filesystem;
 
 namespace {
-void write_encoded(const fs::path& path, const cv::Mat& image, const std::string& ext,
-                   const std::vector<int>& params) {
+// `encode` returns the file's bytes; its failure becomes an InputError naming the file.
+template <class Encode>
+void write_encoded(const fs::path& path, Encode encode) {
   std::vector<unsigned char> bytes;
-  if (!cv::imencode(ext, image, bytes, params))
-    throw InputError(path.string(), "cannot encode image");
+  try {
+    bytes = encode();
+  } catch (const std::exception& e) {
+    throw InputError(path.string(), std::string("cannot encode image (") + e.what() + ")");
+  }
   write_atomically(path, [&](std::ostream& out) {
     out.write(reinterpret_cast<const char*>(bytes.data()),
               static_cast<std::streamsize>(bytes.size()));
@@ -33,19 +36,11 @@ void write_json(const fs::path& path, const nlohmann::json& j) {
 }  // namespace
 
 void write_png(const fs::path& path, const cv::Mat& image) {
-  if (image.type() == CV_8UC3) {
-    cv::Mat bgr;
-    cv::cvtColor(image, bgr, cv::COLOR_RGB2BGR);
-    write_encoded(path, bgr, ".png", {cv::IMWRITE_PNG_COMPRESSION, 3});
-  } else {
-    write_encoded(path, image, ".png", {cv::IMWRITE_PNG_COMPRESSION, 3});
-  }
+  write_encoded(path, [&] { return encode_png(image); });
 }
 
 void write_jpg(const fs::path& path, const cv::Mat& rgb) {
-  cv::Mat bgr;
-  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  write_encoded(path, bgr, ".jpg", {cv::IMWRITE_JPEG_QUALITY, 95});
+  write_encoded(path, [&] { return encode_jpeg(rgb, 95); });
 }
 
 void write_matrix(const fs::path& path, const Eigen::Matrix4d& m) {

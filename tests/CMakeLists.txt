@@ -17,7 +17,9 @@ foreach(source ${test_sources})
     target_link_libraries(${name} PRIVATE pvdb_engine pvdb_evaluation pvdb_simulation)
     set(needs_cli ON)
   endif()
-  target_link_libraries(${name} PRIVATE Catch2::Catch2)
+  # OpenCV's imgcodecs is the tests' reference codec and fixture writer only: the product does
+  # without it (see io/image.h).
+  target_link_libraries(${name} PRIVATE Catch2::Catch2 opencv_imgcodecs)
   target_compile_definitions(${name} PRIVATE
     PVDB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     PVDB_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -1,6 +1,7 @@
 // Image decoders (libspng for PNG, TurboJPEG for JPEG): the same pixels OpenCV's imread gives for
 // every kind of image the readers take, and one InputError naming the file for each bad one,
-// with nothing printed by the decoders themselves.
+// with nothing printed by the decoders themselves. The encoders: OpenCV's imread reads back
+// exactly the PNG pixels written, and the JPEG pixels within compression error.
 #include <catch2/catch.hpp>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -95,6 +96,52 @@ TEST_CASE("PNG and JPEG decode to OpenCV's pixels", "[io][image]") {
       REQUIRE(cv::imwrite(p.string(), labels));
       CHECK(same(read_label_image(p.string()), labels));
     }
+  }
+}
+
+TEST_CASE("PNG and JPEG encoders write what OpenCV reads back", "[io][image][encode]") {
+  const fs::path dir = fresh_dir("image_encode");
+  auto write = [&](const std::string& name, const std::vector<unsigned char>& bytes) {
+    const fs::path path = dir / name;
+    std::ofstream(path, std::ios::binary)
+        .write(reinterpret_cast<const char*>(bytes.data()),
+               static_cast<std::streamsize>(bytes.size()));
+    return path;
+  };
+  SECTION("PNG: 16-bit, 8-bit and RGB pixels exactly, from a non-continuous view too") {
+    cv::Mat depth = random_image(31, 47, CV_16UC1, 11);
+    depth.at<std::uint16_t>(0, 0) = 65535;  // both bytes of a sample matter: byte order
+    depth.at<std::uint16_t>(0, 1) = 258;
+    const fs::path p16 = write("depth.png", encode_png(depth));
+    CHECK(same(cv::imread(p16.string(), cv::IMREAD_UNCHANGED), depth));
+    CHECK(same(read_label_image(p16.string()), depth));
+    const cv::Mat gray = random_image(20, 30, CV_8UC1, 12);
+    CHECK(same(cv::imread(write("gray.png", encode_png(gray, 9)).string(), cv::IMREAD_UNCHANGED),
+               gray));
+    const cv::Mat rgb = random_image(40, 50, CV_8UC3, 13);
+    const cv::Mat view = rgb(cv::Rect(5, 3, 30, 20));  // rows 50 pixels apart: not continuous
+    REQUIRE_FALSE(view.isContinuous());
+    const fs::path prgb = write("rgb.png", encode_png(view, 0));
+    CHECK(same(imread_rgb(prgb), view));
+    CHECK(same(read_label_image(prgb.string()), view));
+  }
+  SECTION("JPEG: RGB order, within compression error, decoded alike by both decoders") {
+    cv::Mat rgb(48, 64, CV_8UC3, cv::Scalar(200, 40, 10)), smooth;  // red in RGB order
+    rgb(cv::Rect(32, 0, 32, 48)).setTo(cv::Scalar(10, 60, 220));    // blue right half
+    cv::GaussianBlur(rgb, smooth, cv::Size(5, 5), 1.5);
+    const fs::path jpg = write("color.jpg", encode_jpeg(smooth, 95));
+    const cv::Mat back = imread_rgb(jpg);
+    CHECK(same(read_color_rgb(jpg.string()), back));
+    CHECK(cv::PSNR(back, smooth) > 35.0);
+    CHECK(back.at<cv::Vec3b>(24, 8)[0] > 180);   // still red on the left ...
+    CHECK(back.at<cv::Vec3b>(24, 56)[2] > 200);  // ... and blue on the right
+    CHECK(encode_jpeg(smooth, 30).size() < encode_jpeg(smooth, 95).size());
+  }
+  SECTION("other types and arguments are refused") {
+    CHECK_THROWS_AS(encode_png(cv::Mat(4, 4, CV_32F, cv::Scalar(0))), std::invalid_argument);
+    CHECK_THROWS_AS(encode_png(cv::Mat()), std::invalid_argument);
+    CHECK_THROWS_AS(encode_jpeg(cv::Mat(4, 4, CV_8UC1, cv::Scalar(0)), 90), std::invalid_argument);
+    CHECK_THROWS_AS(encode_jpeg(cv::Mat(4, 4, CV_8UC3, cv::Scalar(0)), 0), std::invalid_argument);
   }
 }
 
