@@ -141,6 +141,8 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--merge", o.merge_instances},
           {"--merge-margin", o.merge.union_margin},
           {"--merge-min-frames", o.merge.min_matched_frames},
+          {"--merge-min-together", o.merge.min_together},
+          {"--merge-apart-ratio", o.merge.apart_ratio},
           {"--absorb-fragments", o.absorb_fragments},
           {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
           {"--lap-union", as.lap.known_union ? "known" : "all"},

@@ -58,6 +58,15 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
   cmd.add_option("--merge-min-frames", base.merge.min_matched_frames,
                  "merging: frames each instance must have been matched in")
       ->capture_default_str();
+  cmd.add_option("--merge-min-together", base.merge.min_together,
+                 "merging: frames in which one detection covered both instances, at least")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd.add_option("--merge-apart-ratio", base.merge.apart_ratio,
+                 "merging: covered-together frames must reach this many times the frames the two "
+                 "instances were matched apart")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd.add_option("--absorb-fragments", base.absorb_fragments,
                  "lap: after the last frame, merge each instance at most --fragment-frames later "
                  "frames matched into the instance of its class it touches most")
