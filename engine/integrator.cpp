@@ -609,19 +609,27 @@ VoteChanges vote_instances(const std::vector<LeafSet>& leaves, const SegmentBuff
   return out;
 }
 
+namespace {
+// relabel_instances on one leaf; returns the voxels it relabelled.
+std::int64_t relabel_leaf(openvdb::Int32Tree::LeafNodeType& leaf,
+                          const std::vector<std::int32_t>& into) {
+  const auto size = static_cast<std::int32_t>(into.size());
+  std::int64_t relabelled = 0;
+  std::int32_t* ids = leaf.buffer().data();
+  for (int n = 0; n < kLeafVoxels; ++n)
+    if (ids[n] > 0 && ids[n] < size && into[ids[n]] != 0) {
+      ids[n] = into[ids[n]];
+      ++relabelled;
+    }
+  return relabelled;
+}
+}  // namespace
+
 std::int64_t relabel_instances(MapGrids& grids, const std::vector<std::int32_t>& into) {
   openvdb::tree::LeafManager<openvdb::Int32Tree> leaves(grids.instance->tree());
   std::atomic<std::int64_t> relabelled{0};
-  const auto size = static_cast<std::int32_t>(into.size());
   leaves.foreach ([&](openvdb::Int32Tree::LeafNodeType& leaf, std::size_t) {
-    std::int64_t here = 0;
-    std::int32_t* ids = leaf.buffer().data();
-    for (int n = 0; n < kLeafVoxels; ++n)
-      if (ids[n] > 0 && ids[n] < size && into[ids[n]] != 0) {
-        ids[n] = into[ids[n]];
-        ++here;
-      }
-    relabelled += here;
+    relabelled += relabel_leaf(leaf, into);
   });
   return relabelled;
 }
@@ -635,11 +643,9 @@ std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t i
   std::int64_t cells = 1;
   for (int axis = 0; axis < 3 && cells <= kMaxProbes; ++axis)
     cells *= (std::int64_t(origins.max()[axis]) - origins.min()[axis]) / kLeafDim + 1;
-  if (cells > kMaxProbes) {
-    std::vector<std::int32_t> table(static_cast<std::size_t>(from) + 1, 0);
-    table[from] = into;
-    return relabel_instances(grids, table);
-  }
+  std::vector<std::int32_t> table(static_cast<std::size_t>(from) + 1, 0);
+  table[from] = into;
+  if (cells > kMaxProbes) return relabel_instances(grids, table);
   std::vector<openvdb::Int32Tree::LeafNodeType*> held;
   openvdb::Int32Tree& tree = grids.instance->tree();
   for (int x = origins.min().x(); x <= origins.max().x(); x += kLeafDim)
@@ -649,14 +655,8 @@ std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t i
   std::atomic<std::int64_t> relabelled{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, held.size()), [&](const auto& range) {
     std::int64_t here = 0;
-    for (std::size_t i = range.begin(); i != range.end(); ++i) {
-      std::int32_t* ids = held[i]->buffer().data();
-      for (int n = 0; n < kLeafVoxels; ++n)
-        if (ids[n] == from) {
-          ids[n] = into;
-          ++here;
-        }
-    }
+    for (std::size_t i = range.begin(); i != range.end(); ++i)
+      here += relabel_leaf(*held[i], table);
     relabelled += here;
   });
   return relabelled;

@@ -1,7 +1,8 @@
 #pragma once
 // Image decoding with checked sizes and types (every failure is an InputError naming the file),
-// and encoding to PNG and JPEG bytes. libspng and TurboJPEG, not OpenCV's imgcodecs: that library
-// pulls GDAL and ~120 shared libraries into every process, 0.14 s of dynamic linking a start.
+// and encoding to PNG and JPEG bytes. libspng and TurboJPEG, not OpenCV's imgcodecs: through GDAL
+// that library pulls 111 more shared libraries into every process, 0.2 s of dynamic linking a
+// start.
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>

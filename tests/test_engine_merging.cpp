@@ -1,9 +1,8 @@
 // Online instance merging through the Mapper: an object whose two halves were first seen apart
 // (so they got two ids, of one class or two) and then seen whole ends with one id holding the
-// summed votes; the
-// merge is recorded and the result is the same for 1 and 2 threads. After the last frame, a
-// fragment that at most --fragment-frames later frames matched joins the instance of its class
-// it touches.
+// summed votes; the merge is recorded and the result is the same for 1 and 2 threads. After the
+// last frame, a fragment that at most --fragment-frames later frames matched joins the instance
+// of its class it touches.
 #include <tbb/global_control.h>
 #include <unistd.h>
 

@@ -103,9 +103,7 @@ TEST_CASE("PNG and JPEG encoders write what OpenCV reads back", "[io][image][enc
   const fs::path dir = fresh_dir("image_encode");
   auto write = [&](const std::string& name, const std::vector<unsigned char>& bytes) {
     const fs::path path = dir / name;
-    std::ofstream(path, std::ios::binary)
-        .write(reinterpret_cast<const char*>(bytes.data()),
-               static_cast<std::streamsize>(bytes.size()));
+    write_text(path, std::string(bytes.begin(), bytes.end()));
     return path;
   };
   SECTION("PNG: 16-bit, 8-bit and RGB pixels exactly, from a non-continuous view too") {
