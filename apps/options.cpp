@@ -65,7 +65,6 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
   cmd.add_option("--merge-apart-ratio", base.merge.apart_ratio,
                  "merging: covered-together frames must reach this many times the frames the two "
                  "instances were matched apart")
-      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd.add_option("--absorb-fragments", base.absorb_fragments,
                  "lap: after the last frame, merge each instance at most --fragment-frames later "
@@ -156,6 +155,8 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
     throw std::invalid_argument("--parted-ratio must be non-negative");
   if (!(o.association.lap.containment >= 0))
     throw std::invalid_argument("--containment must be non-negative");
+  if (!(o.merge.apart_ratio >= 0))
+    throw std::invalid_argument("--merge-apart-ratio must be non-negative");
   if (merge != "auto" && merge != "on" && merge != "off")
     throw std::invalid_argument("--merge must be auto, on or off, not '" + merge + "'");
   o.merge_instances =
