@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/cli_checks.h"
 #include "apps/commands.h"
 #include "evaluation/panoptic_quality.h"
 #include "evaluation/prediction.h"
@@ -217,7 +218,7 @@ void add_evaluate_command(CLI::App& app) {
   cmd->add_option("--max-distance", options->max_distance,
                   "GT vertices farther than this from the prediction stay unlabelled (metres; "
                   "default 0.10, and no limit under --protocol tut, as the paper's evaluator)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(non_negative_number())
       ->capture_default_str();
   cmd->add_option("--json", options->json, "write the report as JSON here");
   cmd->add_option("--colored-gt", options->colored_gt,

@@ -4,6 +4,7 @@
 #include <memory>
 #include <string>
 
+#include "apps/cli_checks.h"
 #include "apps/commands.h"
 #include "io/error.h"
 #include "io/label_table.h"
@@ -65,7 +66,7 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_option("--seg-error-episodes", args->options.error_episode_frames,
                   "Coherent error model: each object's errors persist for episodes of this many "
                   "frames, masks may bleed (0 = errors independent per frame)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(non_negative_number());
   cmd->add_option("--name", args->name,
                   "Scene name of the ground-truth files (default sim_SIZE_SEED, or --scene)");
   cmd->add_option(

@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "apps/cli_checks.h"
+
 namespace pvdb::apps {
 
 void MapperCliOptions::add_to(CLI::App& cmd) {
@@ -46,7 +48,7 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
   cmd.add_option("--part-min-whole", base.association.lap.part_min_whole,
                  "lap: a part joins only a target matched whole in at least this many frames (a "
                  "young target may hold two objects: its part starts an instance)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(non_negative_number())
       ->capture_default_str();
   cmd.add_option("--lap-union", lap_union,
                  "lap: IoU union over what the map knows (known: mapped detection voxels, target "
@@ -60,7 +62,7 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
       ->capture_default_str();
   cmd.add_option("--merge-min-together", base.merge.min_together,
                  "merging: frames in which one detection covered both instances, at least")
-      ->check(CLI::PositiveNumber)
+      ->check(positive_number())
       ->capture_default_str();
   cmd.add_option("--merge-apart-ratio", base.merge.apart_ratio,
                  "merging: covered-together frames must reach this many times the frames the two "
@@ -72,7 +74,7 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
       ->capture_default_str();
   cmd.add_option("--fragment-frames", base.fragment_frames,
                  "lap: absorb instances matched in at most this many frames after their first")
-      ->check(CLI::NonNegativeNumber)
+      ->check(non_negative_number())
       ->capture_default_str();
   cmd.add_option("--merge", merge, "Online merging of instances: auto (on for lap) | on | off")
       ->capture_default_str();

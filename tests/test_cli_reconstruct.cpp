@@ -5,6 +5,8 @@
 #include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <utility>
+#include <vector>
 
 #include "fixtures.h"
 #include "io/ply.h"
@@ -567,5 +569,29 @@ TEST_CASE("reconstruct: the gated LAP's options are checked") {
     CHECK(r.exit_code != 0);
     CHECK(std::count(r.err.begin(), r.err.end(), '\n') <= 2);
     CHECK_FALSE(fs::exists(out / "map.vdb"));
+  }
+}
+
+TEST_CASE("number options out of range name the option in one short line") {
+  // CLI11's NonNegativeNumber / PositiveNumber would print DBL_MAX in 309 digits.
+  const fs::path d = fresh_dir("cli_bad_numbers");
+  const std::string help = "Run with --help for more information.\n";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"reconstruct --sequence s --out o --part-min-whole -1",
+       "--part-min-whole: must be a non-negative number, not -1\n"},
+      {"reconstruct --sequence s --out o --fragment-frames x",
+       "--fragment-frames: must be a non-negative number, not x\n"},
+      {"reconstruct --sequence s --out o --merge-min-together 0",
+       "--merge-min-together: must be a positive number, not 0\n"},
+      {"evaluate --gt g --label-map l --scene s --prediction p --max-distance -0.1",
+       "--max-distance: must be a non-negative number, not -0.1\n"},
+      {"simulate --out o --seg-error-episodes -2",
+       "--seg-error-episodes: must be a non-negative number, not -2\n"}};
+  int n = 0;
+  for (const auto& [args, message] : cases) {
+    INFO(args);
+    const CommandResult r = cli(args, d / std::to_string(n++));
+    CHECK(r.exit_code != 0);
+    CHECK(r.err == message + help);
   }
 }
