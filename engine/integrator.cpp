@@ -37,56 +37,70 @@ struct Camera {
 namespace {
 
 // Min and max of the valid depths (> 0) over square tiles of 2^L x 2^L pixels, level L >= 1
-// (level 0 is the image itself), for conservative range queries.
+// (level 0 is the image itself), for conservative range queries. The levels' buffers are kept per
+// thread across frames: allocated afresh, their first touch page-faulted every frame and cost
+// more than the min / max itself.
 class DepthPyramid {
  public:
-  explicit DepthPyramid(const cv::Mat& depth) : depth_(depth) {
+  explicit DepthPyramid(const cv::Mat& depth) : depth_(depth), levels_(level_cache()) {
     constexpr float inf = std::numeric_limits<float>::infinity();
-    int w = depth.cols, h = depth.rows;
+    int w = depth.cols, h = depth.rows, count = 0;
     while (w > 1 || h > 1) {
       const int pw = w, ph = h;
       w = (w + 1) / 2, h = (h + 1) / 2;
-      Level next{w, h, Ranges(std::size_t(w) * h)};  // unwritten
-      // Rows are independent: in parallel for the large levels (the first reads every pixel).
-      auto rows = [&](int v) {
-        const int r0 = 2 * v, r1 = std::min(2 * v + 1, ph - 1);
-        Range* out = next.ranges.data() + std::size_t(v) * w;
-        if (levels_.empty()) {
-          // Invalid pixels (0, NaN, negative) count as +inf for the min and -inf for the max.
-          const float* a = depth.ptr<float>(r0);
-          const float* b = depth.ptr<float>(r1);
-          auto low = [](float d) { return d > 0 ? d : inf; };
-          auto high = [](float d) { return d > 0 ? d : -inf; };
-          auto tile = [&](int u, int c0, int c1) {
-            out[u].lo =
-                std::min(std::min(low(a[c0]), low(a[c1])), std::min(low(b[c0]), low(b[c1])));
-            out[u].hi =
-                std::max(std::max(high(a[c0]), high(a[c1])), std::max(high(b[c0]), high(b[c1])));
-          };
-          // Full tiles in a loop without index clamps (so it vectorises), then an odd last column.
-          const int full = pw / 2;
-          for (int u = 0; u < full; ++u) tile(u, 2 * u, 2 * u + 1);
-          if (full < w) tile(full, pw - 1, pw - 1);
-        } else {
-          const Level& prev = levels_.back();
-          const Range* a = prev.ranges.data() + std::size_t(r0) * pw;
-          const Range* b = prev.ranges.data() + std::size_t(r1) * pw;
-          for (int u = 0; u < w; ++u) {
-            const int c0 = 2 * u, c1 = std::min(2 * u + 1, pw - 1);
-            out[u].lo = std::min(std::min(a[c0].lo, a[c1].lo), std::min(b[c0].lo, b[c1].lo));
-            out[u].hi = std::max(std::max(a[c0].hi, a[c1].hi), std::max(b[c0].hi, b[c1].hi));
+      if (levels_.size() <= static_cast<std::size_t>(count)) levels_.emplace_back();
+      Level& next = levels_[count];
+      next.w = w, next.h = h;
+      next.lo.resize(std::size_t(w) * h), next.hi.resize(std::size_t(w) * h);  // unwritten
+      const Level* prev = count > 0 ? &levels_[count - 1] : nullptr;
+      // Output rows are independent: in parallel for the large levels (the first reads every
+      // pixel). Each row takes the min / max of its two input rows first (contiguous, so it
+      // vectorises), then of each pair of columns.
+      auto rows = [&](int v0, int v1) {
+        std::vector<float> lo_pair(pw), hi_pair(pw);
+        for (int v = v0; v < v1; ++v) {
+          const int r0 = 2 * v, r1 = std::min(2 * v + 1, ph - 1);
+          float* lo2 = lo_pair.data();
+          float* hi2 = hi_pair.data();
+          if (!prev) {
+            // Invalid pixels (0, NaN, negative) count as +inf for the min and -inf for the max.
+            const float* a = depth.ptr<float>(r0);
+            const float* b = depth.ptr<float>(r1);
+            for (int c = 0; c < pw; ++c) {
+              const float da = a[c] > 0 ? a[c] : inf, db = b[c] > 0 ? b[c] : inf;
+              const float ea = a[c] > 0 ? a[c] : -inf, eb = b[c] > 0 ? b[c] : -inf;
+              lo2[c] = db < da ? db : da;
+              hi2[c] = eb > ea ? eb : ea;
+            }
+          } else {
+            const float* la = prev->lo.data() + std::size_t(r0) * pw;
+            const float* lb = prev->lo.data() + std::size_t(r1) * pw;
+            const float* ha = prev->hi.data() + std::size_t(r0) * pw;
+            const float* hb = prev->hi.data() + std::size_t(r1) * pw;
+            for (int c = 0; c < pw; ++c) {
+              lo2[c] = lb[c] < la[c] ? lb[c] : la[c];
+              hi2[c] = hb[c] > ha[c] ? hb[c] : ha[c];
+            }
           }
+          float* lo = next.lo.data() + std::size_t(v) * w;
+          float* hi = next.hi.data() + std::size_t(v) * w;
+          const int full = pw / 2;  // full column pairs, then an odd last column
+          for (int u = 0; u < full; ++u) {
+            lo[u] = lo2[2 * u + 1] < lo2[2 * u] ? lo2[2 * u + 1] : lo2[2 * u];
+            hi[u] = hi2[2 * u + 1] > hi2[2 * u] ? hi2[2 * u + 1] : hi2[2 * u];
+          }
+          if (full < w) lo[full] = lo2[pw - 1], hi[full] = hi2[pw - 1];
         }
       };
       if (std::size_t(w) * h >= 4096) {
-        tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& r) {
-          for (int v = r.begin(); v != r.end(); ++v) rows(v);
-        });
+        tbb::parallel_for(tbb::blocked_range<int>(0, h, 8),
+                          [&](const tbb::blocked_range<int>& r) { rows(r.begin(), r.end()); });
       } else {
-        for (int v = 0; v < h; ++v) rows(v);
+        rows(0, h);
       }
-      levels_.push_back(std::move(next));
+      ++count;
     }
+    levels_.resize(count);
   }
 
   // Whether a valid depth in [lo, hi] may lie among the pixels [u0, u1] x [v0, v1] (inclusive,
@@ -102,9 +116,10 @@ class DepthPyramid {
     const Level& l = levels_[level - 1];
     const int first = u0 >> level, last = u1 >> level;
     for (int v = v0 >> level; v <= v1 >> level; ++v) {
-      const Range* row = l.ranges.data() + std::size_t(v) * l.w;
+      const float* row_lo = l.lo.data() + std::size_t(v) * l.w;
+      const float* row_hi = l.hi.data() + std::size_t(v) * l.w;
       for (int u = first; u <= last; ++u)
-        if (row[u].lo <= hi && row[u].hi >= lo) return true;
+        if (row_lo[u] <= hi && row_hi[u] >= lo) return true;
     }
     return false;
   }
@@ -125,22 +140,24 @@ class DepthPyramid {
     if (levels_.empty()) {  // a single pixel
       if (depth_.total() == 1 && depth_.at<float>(0, 0) > 0) lo = hi = depth_.at<float>(0, 0);
     } else {
-      lo = levels_.back().ranges[0].lo, hi = levels_.back().ranges[0].hi;
+      lo = levels_.back().lo[0], hi = levels_.back().hi[0];
     }
     return lo <= hi;
   }
 
  private:
-  struct Range {
-    float lo, hi;  // of the valid depths in the tile (+inf, -inf when none)
-  };
-  using Ranges = std::vector<Range, DefaultInitAllocator<Range>>;
+  using Floats = std::vector<float, DefaultInitAllocator<float>>;
   struct Level {
-    int w, h;
-    Ranges ranges;  // row-major
+    int w = 0, h = 0;
+    Floats lo, hi;  // row-major min and max of the valid depths in each tile (+inf, -inf: none)
   };
+  // This thread's buffers (one pyramid at a time per thread: find_band builds and drops it).
+  static std::vector<Level>& level_cache() {
+    static thread_local std::vector<Level> cache;
+    return cache;
+  }
   const cv::Mat& depth_;
-  std::vector<Level> levels_;  // levels_[i] holds level i + 1
+  std::vector<Level>& levels_;  // levels_[i] holds level i + 1
 };
 
 // Whether an axis-aligned box of voxel centres can hold a voxel that pass 1 updates without
