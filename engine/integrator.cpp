@@ -265,10 +265,16 @@ Coord octant(const Coord& o, int i, int h) {
   return o + Coord(i & 1 ? h : 0, i & 2 ? h : 0, i & 4 ? h : 0);
 }
 
+// The bit of BandLeaves::boxes for the box of 2^3 voxels at leaf-local offset l.
+inline std::uint64_t box_bit(const Coord& l) {
+  return std::uint64_t{1} << (((l.x() >> 1) << 4) | ((l.y() >> 1) << 2) | (l.z() >> 1));
+}
+
 // Adds every leaf inside the node of n^3 voxels at o (n a power of two >= kLeafDim) that holds a
-// voxel passing the test, refining node by node; inside a leaf, its boxes of 4^3 and 2^3 voxels
-// give the leaf's mask. A leaf the map holds is kept when a box passes (pass 1 then tests its
-// voxels anyway); one it would have to allocate only when a voxel of a marked box passes too.
+// voxel passing the test, refining node by node. A leaf the map holds is kept when one of its
+// boxes of 4^3 voxels passes, and marked by those boxes (pass 1 tests their voxels anyway: testing
+// the 2^3 boxes as well cost more than the voxels it spared). One it would have to allocate is
+// marked by its passing 2^3 boxes, and kept only when a voxel of them passes too.
 template <class Exists>
 void collect_band_leaves(const BandTest& test, const Coord& o, int n, Exists& exists,
                          std::vector<BandCell>& out) {
@@ -277,19 +283,19 @@ void collect_band_leaves(const BandTest& test, const Coord& o, int n, Exists& ex
     for (int i = 0; i < 8; ++i) collect_band_leaves(test, octant(o, i, n / 2), n / 2, exists, out);
     return;
   }
+  const std::uint64_t key = cell_key(Coord(o.x() / kLeafDim, o.y() / kLeafDim, o.z() / kLeafDim));
+  const bool held = exists(o);
   std::uint64_t boxes = 0;
   for (int i = 0; i < 8; ++i) {
     const Coord o4 = octant(o, i, 4);
     if (!test.may_reach(o4, 4)) continue;
     for (int j = 0; j < 8; ++j) {
-      const Coord o2 = octant(o4, j, 2), l = o2 - o;
-      if (test.may_reach(o2, 2))
-        boxes |= std::uint64_t{1} << (((l.x() >> 1) << 4) | ((l.y() >> 1) << 2) | (l.z() >> 1));
+      const Coord o2 = octant(o4, j, 2);
+      if (held || test.may_reach(o2, 2)) boxes |= box_bit(o2 - o);
     }
   }
   if (!boxes) return;
-  const std::uint64_t key = cell_key(Coord(o.x() / kLeafDim, o.y() / kLeafDim, o.z() / kLeafDim));
-  if (exists(o)) {
+  if (held) {
     out.push_back({key, boxes});
     return;
   }
