@@ -3,6 +3,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -347,10 +348,9 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   if (seg) {
     if (seg->segment_index.type() != CV_32S || seg->segment_index.size() != in.depth.size())
       throw std::invalid_argument("segmentation is not on the depth grid");
-    // Copied into a buffer kept across frames (no per-frame page faults), ids checked on the way.
+    // Read in place; copied (into a buffer kept across frames) only when an id is out of range,
+    // which then reads as void: the copy was a third of this stage's memory traffic.
     const cv::Mat resampled = resample_nearest(seg->segment_index, in.intrinsics, frame.k);
-    m.segment_scratch_image.create(resampled.rows, resampled.cols, CV_32S);
-    segment_index = m.segment_scratch_image;
     const int n = static_cast<int>(seg->segments.size());
     pixels.assign(n, 0);
     min_pixels = o.min_segment_pixels * frame.k.width * frame.k.height /
@@ -358,23 +358,39 @@ FrameStats Mapper::integrate(const FrameInput& in) {
     // Rows in parallel, pixel counts per thread (integer sums: the same for any split).
     tbb::enumerable_thread_specific<std::vector<int>> counts(
         [n] { return std::vector<int>(n, 0); });
-    tbb::parallel_for(tbb::blocked_range<int>(0, segment_index.rows, 16), [&](const auto& rows) {
+    std::atomic<bool> out_of_range{false};
+    tbb::parallel_for(tbb::blocked_range<int>(0, resampled.rows, 16), [&](const auto& rows) {
       // Locals (not captures, which the stores might alias).
       int* local = counts.local().data();
-      const int cols = segment_index.cols;
+      const int cols = resampled.cols;
       const unsigned num = static_cast<unsigned>(n);
+      bool bad = false;
       for (int v = rows.begin(); v != rows.end(); ++v) {
-        const int* in_row = resampled.ptr<int>(v);
-        int* row = segment_index.ptr<int>(v);
+        const int* row = resampled.ptr<int>(v);
         const float* d = frame.depth.ptr<float>(v);
         for (int u = 0; u < cols; ++u) {
-          // Out-of-range ids are void.
-          const int s = static_cast<unsigned>(in_row[u]) < num ? in_row[u] : -1;
-          row[u] = s;
-          if (s >= 0 && d[u] > 0) ++local[s];
+          const bool known = static_cast<unsigned>(row[u]) < num;
+          bad |= !known && row[u] != -1;  // -1 is void already
+          if (known && d[u] > 0) ++local[row[u]];
         }
       }
+      if (bad) out_of_range = true;
     });
+    if (out_of_range) {
+      m.segment_scratch_image.create(resampled.rows, resampled.cols, CV_32S);
+      segment_index = m.segment_scratch_image;
+      const unsigned num = static_cast<unsigned>(n);
+      tbb::parallel_for(tbb::blocked_range<int>(0, resampled.rows, 16), [&](const auto& rows) {
+        for (int v = rows.begin(); v != rows.end(); ++v) {
+          const int* in_row = resampled.ptr<int>(v);
+          int* row = segment_index.ptr<int>(v);
+          for (int u = 0; u < resampled.cols; ++u)
+            row[u] = static_cast<unsigned>(in_row[u]) < num ? in_row[u] : -1;
+        }
+      });
+    } else {
+      segment_index = resampled;
+    }
     for (const std::vector<int>& local : counts)
       for (int s = 0; s < n; ++s) pixels[s] += local[s];
     labels.segment_index = &segment_index;

@@ -492,3 +492,39 @@ TEST_CASE("panoptic map and instance table are identical with 1 and 2 threads",
   CHECK(nlohmann::json::parse(tables[0])["instances"].size() >= 4);
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("segment ids out of range are void: the same map as those pixels at -1", "[panoptic]") {
+  const std::vector<Primitive> scene{{Primitive::kPlane, {0, 0, 0}, {0, 0, 1}, 1},
+                                     {Primitive::kBox, {-0.5, -0.2, 0}, {-0.1, 0.2, 0.4}, 2},
+                                     {Primitive::kBox, {0.1, -0.2, 0}, {0.5, 0.2, 0.4}, 3}};
+  const auto dir = temp_dir("panoptic_out_of_range");
+  std::vector<MapFile> maps;
+  std::vector<std::string> tables;
+  // Ids 3 (one past the segments), 1000 and -7 painted over parts of both boxes, or -1 there.
+  for (const std::vector<int> painted :
+       {std::vector<int>{3, 1000, -7}, std::vector<int>{-1, -1, -1}}) {
+    Mapper mapper(panoptic_options());
+    for (int i = 0; i < 4; ++i) {
+      const double angle = (-20.0 + 12.0 * i) * M_PI / 180.0;
+      const FrameStats s = integrate_labelled(
+          mapper, scene, look_at({2.0 * std::sin(angle), -2.0 * std::cos(angle), 1.3}, {0, 0, 0.2}),
+          i, {{2, thing(kChair)}, {3, thing(kTable)}, {1, stuff(kFloor)}},
+          [&painted](cv::Mat& index, const cv::Mat&) {
+            index(cv::Rect(50, 50, 12, 12)).setTo(painted[0]);
+            index(cv::Rect(100, 50, 12, 12)).setTo(painted[1]);
+            index(cv::Rect(75, 70, 10, 10)).setTo(painted[2]);
+          });
+      REQUIRE(s.detections == 2);
+    }
+    const auto path = dir / ("map" + std::to_string(maps.size()) + ".vdb");
+    mapper.save(path);
+    maps.push_back(load_map(path));
+    tables.push_back(mapper.instances_json().dump());
+  }
+  CHECK(pvdb::testing::require_same_grid(maps[0].grids.instance, maps[1].grids.instance,
+                                         "instance") > 1000);
+  pvdb::testing::require_same_grid(maps[0].grids.instance_weight, maps[1].grids.instance_weight,
+                                   "instance_weight");
+  CHECK(tables[0] == tables[1]);
+  std::filesystem::remove_all(dir);
+}
