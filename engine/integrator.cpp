@@ -487,24 +487,30 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
           const unsigned column = (marked >> (((x >> 1) << 4) | ((y >> 1) << 2))) & 0xF;
           if (!column) continue;
           // Phase 1: each voxel's pixel and sdf, and whether it takes the observation, with no
-          // early exit between voxels, so their projections overlap instead of waiting on tests.
-          // Stepped as without a mask, so a voxel's arithmetic (and value) does not depend on it.
+          // early exit between voxels: positions (stepped as without a mask, so a voxel's
+          // arithmetic and value do not depend on it), projections with tests combined by & rather
+          // than && (no branches: 6 % of this stage), then the depth lookups.
           int pixel_u[kLeafDim], pixel_v[kLeafDim];
           float sdfs[kLeafDim];
-          unsigned takes = 0;
+          double px[kLeafDim], py[kLeafDim], pz[kLeafDim];
           Eigen::Vector3d p = p0 + step_x * x + step_y * y;
-          for (int z = 0; z < kLeafDim; ++z, p += step_z) {
-            const bool front = ((column >> (z >> 1)) & 1) && p.z() > 1e-6;
-            const double fu = k.fx * p.x() / p.z() + k.cx, fv = k.fy * p.y() / p.z() + k.cy;
-            const bool inside =
-                front && fu >= -0.5 && fu < width - 0.5 && fv >= -0.5 && fv < height - 0.5;
-            const int u = inside ? static_cast<int>(fu + 0.5) : 0;
-            const int v = inside ? static_cast<int>(fv + 0.5) : 0;
-            const float depth = frame.depth.ptr<float>(v)[u];
-            const float sdf = depth - static_cast<float>(p.z());
+          for (int z = 0; z < kLeafDim; ++z, p += step_z)
+            px[z] = p.x(), py[z] = p.y(), pz[z] = p.z();
+          bool inside[kLeafDim];
+          for (int z = 0; z < kLeafDim; ++z) {
+            const double fu = k.fx * px[z] / pz[z] + k.cx, fv = k.fy * py[z] / pz[z] + k.cy;
+            inside[z] = ((column >> (z >> 1)) & 1) & (pz[z] > 1e-6) & (fu >= -0.5) &
+                        (fu < width - 0.5) & (fv >= -0.5) & (fv < height - 0.5);
+            pixel_u[z] = inside[z] ? static_cast<int>(fu + 0.5) : 0;
+            pixel_v[z] = inside[z] ? static_cast<int>(fv + 0.5) : 0;
+          }
+          unsigned takes = 0;
+          for (int z = 0; z < kLeafDim; ++z) {
+            const float depth = frame.depth.ptr<float>(pixel_v[z])[pixel_u[z]];
+            const float sdf = depth - static_cast<float>(pz[z]);
             const bool in_band = sdf >= -trunc && (options.carve || sdf <= trunc);
-            takes |= unsigned(inside & (depth > 0) & in_band) << z;
-            pixel_u[z] = u, pixel_v[z] = v, sdfs[z] = sdf;
+            takes |= unsigned(inside[z] & (depth > 0) & in_band) << z;
+            sdfs[z] = sdf;
           }
           // Phase 2: the updates.
           for (; takes; takes &= takes - 1) {
