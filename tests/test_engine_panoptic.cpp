@@ -38,6 +38,26 @@ std::filesystem::path temp_dir(const std::string& name) {
   return p;
 }
 
+// Saves the mapper's map into dir, keeping the map read back and the instance table.
+void keep_map(const Mapper& mapper, const std::filesystem::path& dir, std::vector<MapFile>& maps,
+              std::vector<std::string>& tables) {
+  const auto path = dir / ("map" + std::to_string(maps.size()) + ".vdb");
+  mapper.save(path);
+  maps.push_back(load_map(path));
+  tables.push_back(mapper.instances_json().dump());
+}
+
+// The two kept maps have the same instance ids (over 1000 voxels) and weights, and tables.
+void check_same_instances(const std::vector<MapFile>& maps,
+                          const std::vector<std::string>& tables) {
+  CHECK(pvdb::testing::require_same_grid(maps[0].grids.instance, maps[1].grids.instance,
+                                         "instance") > 1000);
+  pvdb::testing::require_same_grid(maps[0].grids.instance_weight, maps[1].grids.instance_weight,
+                                   "instance_weight");
+  CHECK(maps[0].instances_json == maps[1].instances_json);
+  CHECK(tables[0] == tables[1]);
+}
+
 }  // namespace
 
 TEST_CASE("the test's category ids are ScanNet-20 things and stuff", "[panoptic]") {
@@ -477,17 +497,9 @@ TEST_CASE("panoptic map and instance table are identical with 1 and 2 threads",
             if (i % 2) index.colRange(70, 80).setTo(2);
           });
     }
-    const auto path = dir / ("map" + std::to_string(threads) + ".vdb");
-    mapper.save(path);
-    maps.push_back(load_map(path));
-    tables.push_back(mapper.instances_json().dump());
+    keep_map(mapper, dir, maps, tables);
   }
-  CHECK(pvdb::testing::require_same_grid(maps[0].grids.instance, maps[1].grids.instance,
-                                         "instance") > 1000);
-  pvdb::testing::require_same_grid(maps[0].grids.instance_weight, maps[1].grids.instance_weight,
-                                   "instance_weight");
-  CHECK(maps[0].instances_json == maps[1].instances_json);
-  CHECK(tables[0] == tables[1]);
+  check_same_instances(maps, tables);
   // Three boxes-and-sphere things plus the floor, whatever the flips.
   CHECK(nlohmann::json::parse(tables[0])["instances"].size() >= 4);
   std::filesystem::remove_all(dir);
@@ -516,15 +528,8 @@ TEST_CASE("segment ids out of range are void: the same map as those pixels at -1
           });
       REQUIRE(s.detections == 2);
     }
-    const auto path = dir / ("map" + std::to_string(maps.size()) + ".vdb");
-    mapper.save(path);
-    maps.push_back(load_map(path));
-    tables.push_back(mapper.instances_json().dump());
+    keep_map(mapper, dir, maps, tables);
   }
-  CHECK(pvdb::testing::require_same_grid(maps[0].grids.instance, maps[1].grids.instance,
-                                         "instance") > 1000);
-  pvdb::testing::require_same_grid(maps[0].grids.instance_weight, maps[1].grids.instance_weight,
-                                   "instance_weight");
-  CHECK(tables[0] == tables[1]);
+  check_same_instances(maps, tables);
   std::filesystem::remove_all(dir);
 }
