@@ -36,23 +36,31 @@ struct Camera {
 
 namespace {
 
+// One level of a DepthPyramid: row-major min and max of the valid depths in each tile (+inf,
+// -inf: none).
+struct PyramidLevel {
+  int w = 0, h = 0;
+  std::vector<float, DefaultInitAllocator<float>> lo, hi;
+};
+
 // Min and max of the valid depths (> 0) over square tiles of 2^L x 2^L pixels, level L >= 1
-// (level 0 is the image itself), for conservative range queries. The levels' buffers are kept per
-// thread across frames: allocated afresh, their first touch page-faulted every frame and cost
-// more than the min / max itself.
+// (level 0 is the image itself), for conservative range queries. Built in `levels`, whose buffers
+// a caller keeps across frames: allocated afresh, their first touch page-faulted every frame and
+// cost more than the min / max itself.
 class DepthPyramid {
  public:
-  explicit DepthPyramid(const cv::Mat& depth) : depth_(depth), levels_(level_cache()) {
+  DepthPyramid(const cv::Mat& depth, std::vector<PyramidLevel>& levels)
+      : depth_(depth), levels_(levels) {
     constexpr float inf = std::numeric_limits<float>::infinity();
     int w = depth.cols, h = depth.rows, count = 0;
     while (w > 1 || h > 1) {
       const int pw = w, ph = h;
       w = (w + 1) / 2, h = (h + 1) / 2;
       if (levels_.size() <= static_cast<std::size_t>(count)) levels_.emplace_back();
-      Level& next = levels_[count];
+      PyramidLevel& next = levels_[count];
       next.w = w, next.h = h;
       next.lo.resize(std::size_t(w) * h), next.hi.resize(std::size_t(w) * h);  // unwritten
-      const Level* prev = count > 0 ? &levels_[count - 1] : nullptr;
+      const PyramidLevel* prev = count > 0 ? &levels_[count - 1] : nullptr;
       // Output rows are independent: in parallel for the large levels (the first reads every
       // pixel). Each row takes the min / max of its two input rows first (contiguous, so it
       // vectorises), then of each pair of columns.
@@ -113,7 +121,7 @@ class DepthPyramid {
     int level = side <= 3 ? 0 : 30 - __builtin_clz(side);
     while ((u1 >> level) - (u0 >> level) > 3 || (v1 >> level) - (v0 >> level) > 3) ++level;
     if (level == 0) return pixels_within(u0, v0, u1, v1, lo, hi);
-    const Level& l = levels_[level - 1];
+    const PyramidLevel& l = levels_[level - 1];
     const int first = u0 >> level, last = u1 >> level;
     for (int v = v0 >> level; v <= v1 >> level; ++v) {
       const float* row_lo = l.lo.data() + std::size_t(v) * l.w;
@@ -146,18 +154,8 @@ class DepthPyramid {
   }
 
  private:
-  using Floats = std::vector<float, DefaultInitAllocator<float>>;
-  struct Level {
-    int w = 0, h = 0;
-    Floats lo, hi;  // row-major min and max of the valid depths in each tile (+inf, -inf: none)
-  };
-  // This thread's buffers (one pyramid at a time per thread: find_band builds and drops it).
-  static std::vector<Level>& level_cache() {
-    static thread_local std::vector<Level> cache;
-    return cache;
-  }
   const cv::Mat& depth_;
-  std::vector<Level>& levels_;  // levels_[i] holds level i + 1
+  std::vector<PyramidLevel>& levels_;  // levels_[i] holds level i + 1
 };
 
 // Whether an axis-aligned box of voxel centres can hold a voxel that pass 1 updates without
@@ -314,8 +312,16 @@ int floor_to(double x, int n) { return static_cast<int>(std::floor(x / n)) * n; 
 
 }  // namespace
 
+struct BandScratch::Levels {
+  std::vector<PyramidLevel> levels;
+};
+BandScratch::BandScratch() = default;
+BandScratch::~BandScratch() = default;
+BandScratch::BandScratch(BandScratch&&) noexcept = default;
+BandScratch& BandScratch::operator=(BandScratch&&) noexcept = default;
+
 BandLeaves find_band(const DepthFrame& frame, const MapGrids& grids,
-                     const IntegrationOptions& options) {
+                     const IntegrationOptions& options, BandScratch* scratch) {
   const double vs = grids.settings.voxel_size;
   const double trunc = grids.settings.truncation;
   const Camera cam(frame.camera_to_world);
@@ -327,7 +333,9 @@ BandLeaves find_band(const DepthFrame& frame, const MapGrids& grids,
   // The band: octree descent over the frustum's bounding box, from nodes of a few metres down to
   // leaves, their boxes of 2^3 voxels and single voxels, dropping every node BandTest rules out.
   // Work per frame follows the band's area, not the pixel count; each leaf is visited once.
-  const DepthPyramid depths(frame.depth);
+  std::vector<PyramidLevel> own_levels;
+  if (scratch && !scratch->levels_) scratch->levels_ = std::make_unique<BandScratch::Levels>();
+  const DepthPyramid depths(frame.depth, scratch ? scratch->levels_->levels : own_levels);
   const BandTest test(frame, vs, trunc, depths);
   if (test.any()) {
     Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()),

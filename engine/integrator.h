@@ -5,6 +5,7 @@
 // (pulls in OpenVDB through grids/map_grids.h).
 #include <Eigen/Core>
 #include <cstdint>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <utility>
 #include <vector>
@@ -43,8 +44,26 @@ struct BandLeaves {
   // leaves found only by carving.
   std::vector<std::uint64_t> boxes;
 };
+// Buffers find_band keeps from one frame to the next (its depth pyramid's levels), instead of
+// allocating them afresh, page faults included, every frame. One per caller: two calls must not
+// use one scratch at the same time.
+class BandScratch {
+ public:
+  BandScratch();
+  ~BandScratch();
+  BandScratch(BandScratch&&) noexcept;
+  BandScratch& operator=(BandScratch&&) noexcept;
+  struct Levels;  // defined where find_band is
+
+ private:
+  friend BandLeaves find_band(const DepthFrame&, const MapGrids&, const IntegrationOptions&,
+                              BandScratch*);
+  std::unique_ptr<Levels> levels_;
+};
+// `scratch` (null: buffers of this call only) gives the result no other state: same frame, same
+// band.
 BandLeaves find_band(const DepthFrame& frame, const MapGrids& grids,
-                     const IntegrationOptions& options);
+                     const IntegrationOptions& options, BandScratch* scratch = nullptr);
 
 // find_band(...).origins.
 std::vector<openvdb::Coord> band_leaf_origins(const DepthFrame& frame, const MapGrids& grids,

@@ -93,6 +93,7 @@ struct Mapper::Impl {
   MapGrids grids;
   InstanceTable instances;
   cv::Mat depth_scratch;  // the clipped depth of the current frame, reused across frames
+  BandScratch band_scratch;
   SegmentBuffer segment_scratch;  // pass 1's voxel segments, lent from frame to frame
   cv::Mat segment_scratch_image;  // the frame's segment ids on the integration grid
   PointBand point_band_scratch;   // the point front end's band, reused across frames
@@ -410,7 +411,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   io.max_weight = o.max_weight;
   io.carve = o.carve;
   io.label_band = static_cast<float>(o.label_band);
-  const BandLeaves band = find_band(frame, m.grids, io);
+  const BandLeaves band = find_band(frame, m.grids, io, &m.band_scratch);
   std::vector<openvdb::Coord> created;
   const std::vector<LeafSet> leaves = m.grids.touch_leaves(band.origins, &created);
   stats.band_leaves = leaves.size();

@@ -1,16 +1,16 @@
 // band_leaf_origins against a brute force over voxels: on random depth images (random and tilted
 // poses, depth edges, holes, speckle, depths nearer than the truncation) and on real 7-Scenes
 // frames, the band must hold every leaf that pass 1 updates, and not many more.
-#include <catch2/catch.hpp>
-
-#include <algorithm>
-#include <cmath>
-#include <filesystem>
-#include <random>
-#include <vector>
+#include <tbb/global_control.h>
 
 #include <Eigen/Geometry>
-#include <tbb/global_control.h>
+#include <algorithm>
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <filesystem>
+#include <opencv2/imgproc.hpp>
+#include <random>
+#include <vector>
 
 #include "engine/integrator.h"
 #include "io/sequence.h"
@@ -247,4 +247,25 @@ TEST_CASE("band on real 7-Scenes frames holds every leaf pass 1 updates", "[band
   }
   INFO("band " << fast << " leaves, brute force " << brute);
   CHECK(fast <= brute + brute / 200);  // measured: the same 1857 leaves
+}
+
+TEST_CASE("a band scratch kept across frames of other sizes gives each frame's own band",
+          "[band]") {
+  std::mt19937 rng(21);
+  BandScratch scratch;
+  for (int i = 0; i < 40; ++i) {
+    DepthFrame f = random_frame(rng);
+    if (i % 3 == 0) {  // some frames large enough for the pyramid's parallel levels
+      cv::resize(f.depth, f.depth, cv::Size(), 4, 4, cv::INTER_NEAREST);
+      f.k.fx *= 4, f.k.fy *= 4, f.k.cx = (f.k.cx + 0.5) * 4 - 0.5,
+                                f.k.cy = (f.k.cy + 0.5) * 4 - 0.5;
+      f.k.width = f.depth.cols, f.k.height = f.depth.rows;
+    }
+    INFO("frame " << i << ": " << f.depth.cols << "x" << f.depth.rows);
+    const MapGrids grids = empty_map(0.05, 0.15);
+    const BandLeaves fresh = find_band(f, grids, IntegrationOptions{});
+    const BandLeaves kept = find_band(f, grids, IntegrationOptions{}, &scratch);
+    CHECK(kept.origins == fresh.origins);
+    CHECK(kept.boxes == fresh.boxes);
+  }
 }
