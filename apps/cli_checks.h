@@ -6,28 +6,28 @@
 
 namespace pvdb::apps {
 
-// Accepts a number >= 0 (infinity included); otherwise "--option: must be a non-negative number".
-inline CLI::Validator non_negative_number() {
+// A check that accepts the numbers `accepts` holds true for; otherwise the option's error reads
+// "--option: must be a NEED number, not TEXT"; --help shows it as HELP_TAG.
+inline CLI::Validator number_check(bool (*accepts)(double), const std::string& need,
+                                   const std::string& help_tag) {
   return CLI::Validator(
-      [](std::string& text) -> std::string {
+      [accepts, need](std::string& text) -> std::string {
         double value = 0;
-        if (!CLI::detail::lexical_cast(text, value) || !(value >= 0))
-          return "must be a non-negative number, not " + text;
+        if (!CLI::detail::lexical_cast(text, value) || !accepts(value))
+          return "must be a " + need + " number, not " + text;
         return {};
       },
-      "NONNEGATIVE", "non-negative number");
+      help_tag, need + " number");
 }
 
-// Accepts a number > 0; otherwise "--option: must be a positive number".
+// Numbers >= 0 (infinity included; NaN refused).
+inline CLI::Validator non_negative_number() {
+  return number_check([](double v) { return v >= 0; }, "non-negative", "NONNEGATIVE");
+}
+
+// Numbers > 0 (NaN refused).
 inline CLI::Validator positive_number() {
-  return CLI::Validator(
-      [](std::string& text) -> std::string {
-        double value = 0;
-        if (!CLI::detail::lexical_cast(text, value) || !(value > 0))
-          return "must be a positive number, not " + text;
-        return {};
-      },
-      "POSITIVE", "positive number");
+  return number_check([](double v) { return v > 0; }, "positive", "POSITIVE");
 }
 
 }  // namespace pvdb::apps

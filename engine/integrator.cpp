@@ -263,9 +263,10 @@ Coord octant(const Coord& o, int i, int h) {
   return o + Coord(i & 1 ? h : 0, i & 2 ? h : 0, i & 4 ? h : 0);
 }
 
-// The bit of BandLeaves::boxes for the box of 2^3 voxels at leaf-local offset l.
+// The bit number in BandLeaves::boxes of the box of 2^3 voxels holding leaf-local voxel (x, y, z).
+inline int box_index(int x, int y, int z) { return ((x >> 1) << 4) | ((y >> 1) << 2) | (z >> 1); }
 inline std::uint64_t box_bit(const Coord& l) {
-  return std::uint64_t{1} << (((l.x() >> 1) << 4) | ((l.y() >> 1) << 2) | (l.z() >> 1));
+  return std::uint64_t{1} << box_index(l.x(), l.y(), l.z());
 }
 
 // Adds every leaf inside the node of n^3 voxels at o (n a power of two >= kLeafDim) that holds a
@@ -492,7 +493,7 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
       for (int x = 0; x < kLeafDim; ++x) {
         for (int y = 0; y < kLeafDim; ++y) {
           // The marked boxes of this column, one bit per two voxels along z.
-          const unsigned column = (marked >> (((x >> 1) << 4) | ((y >> 1) << 2))) & 0xF;
+          const unsigned column = (marked >> box_index(x, y, 0)) & 0xF;
           if (!column) continue;
           // Phase 1: each voxel's pixel and sdf, and whether it takes the observation, with no
           // early exit between voxels: positions (stepped as without a mask, so a voxel's

@@ -95,7 +95,7 @@ struct Mapper::Impl {
   cv::Mat depth_scratch;  // the clipped depth of the current frame, reused across frames
   BandScratch band_scratch;
   SegmentBuffer segment_scratch;  // pass 1's voxel segments, lent from frame to frame
-  cv::Mat segment_scratch_image;  // the frame's segment ids on the integration grid
+  cv::Mat segment_scratch_image;  // a frame's segment ids with out-of-range ones made void (-1)
   PointBand point_band_scratch;   // the point front end's band, reused across frames
   // Observed (active) voxels, kept up to date by each frame's pass 1 instead of a count over the
   // whole map (what a per-frame log would otherwise pay on a map of 10^8 voxels).
