@@ -47,7 +47,6 @@ PairEvidence pair_evidence(const Contingency& table,
   }
   std::vector<std::int32_t> matched;
   for (int t = 0; t < cols; ++t) {
-    if (m[t] < options.min_voxels) continue;
     // Each detection carries one id, so two distinct matched targets are two detections.
     if (std::find(instance_for_detection.begin(), instance_for_detection.end(), table.targets[t]) !=
         instance_for_detection.end())

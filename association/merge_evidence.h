@@ -12,7 +12,9 @@ namespace pvdb::association {
 struct MergeOptions {
   double coverage = 0.5;         // a target is "inside" a detection when C >= coverage * M'_t
   double union_margin = 0.1;     // the union's IoU' must beat the best part's by this much
-  std::int64_t min_voxels = 10;  // targets with fewer visible labelled voxels give no evidence
+  // Targets with fewer visible labelled voxels are never counted covered together; seen apart
+  // they count whatever their size (two detections matched them: the LAP found each worth a match).
+  std::int64_t min_voxels = 10;
   int min_together = 3;          // frames with one detection covering both, at least
   double apart_ratio = 3.0;      // together must reach apart_ratio x the frames seen apart
   // Each id must have been matched in at least this many frames: a young id is more often the

@@ -217,6 +217,12 @@ TEST_CASE("merge evidence: one detection covering two targets, two detections ho
   e = pair_evidence(t, {1, 3}, o);
   CHECK(e.together.empty());
   CHECK_THROWS_AS(pair_evidence(t, {1}, o), std::invalid_argument);
+  // Seen apart whatever their size: target 3 with 6 visible voxels (< min_voxels), matched by d1.
+  t.joint = {20, 15, 0, 0, 0, 6};
+  t.target_size = {24, 16, 6};
+  e = pair_evidence(t, {1, 3}, o);
+  CHECK(e.together == std::vector<IdPair>{{1, 2}});
+  CHECK(e.apart == std::vector<IdPair>{{1, 3}});
 
   CHECK_FALSE(should_merge(2, 0, 9, 9, o));
   o.min_together = 0;
