@@ -513,7 +513,7 @@ TEST_CASE("segment ids out of range are void: the same map as those pixels at -1
   std::vector<MapFile> maps;
   std::vector<std::string> tables;
   // Ids 3 (one past the segments), 1000 and -7 painted over parts of both boxes, or -1 there.
-  for (const std::vector<int> painted :
+  for (const std::vector<int>& painted :
        {std::vector<int>{3, 1000, -7}, std::vector<int>{-1, -1, -1}}) {
     Mapper mapper(panoptic_options());
     for (int i = 0; i < 4; ++i) {
