@@ -67,6 +67,9 @@ void add_simulate_command(CLI::App& app) {
                   "Coherent error model: each object's errors persist for episodes of this many "
                   "frames, masks may bleed (0 = errors independent per frame)")
       ->check(non_negative_number());
+  cmd->add_flag("--seg-detector-errors", args->options.detector_errors,
+                "Add a detector's errors: void clutter detected as things, truncated masks, "
+                "shifted borders between touching objects");
   cmd->add_option("--name", args->name,
                   "Scene name of the ground-truth files (default sim_SIZE_SEED, or --scene)");
   cmd->add_option(
@@ -80,7 +83,8 @@ void add_simulate_command(CLI::App& app) {
       for (const CLI::Option* rgbd_only : {frames, width, height})
         if (rgbd_only->count() > 0)
           throw InputError(rgbd_only->get_name(), "applies to --sensor rgbd only");
-      for (const char* rgbd_only : {"--mesh-gt", "--scene", "--label-map", "--name"})
+      for (const char* rgbd_only :
+           {"--mesh-gt", "--scene", "--label-map", "--name", "--seg-detector-errors"})
         if (cmd->get_option(rgbd_only)->count() > 0)
           throw InputError(rgbd_only, "applies to --sensor rgbd only");
       sim::LidarSimulationOptions o = args->lidar;

@@ -38,7 +38,15 @@ int find(std::vector<int>& parent, int x) {
   return x;
 }
 
-enum Purpose : std::uint64_t { kEpisodeOffset = 11, kObjectEpisode = 12, kPairEpisode = 13 };
+enum Purpose : std::uint64_t {
+  kEpisodeOffset = 11,
+  kObjectEpisode = 12,
+  kPairEpisode = 13,
+  kClutter = 14,
+  kClutterClass = 15,
+  kTruncation = 16,
+  kBorder = 17
+};
 
 // The episode of `object` at the coherence's frame; boundaries are offset per object.
 std::uint64_t episode_of(const ErrorCoherence& c, int object) {
@@ -60,6 +68,14 @@ Rng pair_episode(const ErrorCoherence& c, int a, int b) {
                              (static_cast<std::uint64_t>(b) << 21) ^ episode_of(c, a)));
 }
 
+// The detector errors' draws of `key` (an object or a pair, led by `object`) in this frame, or in
+// `object`'s current episode under the coherent model.
+Rng detector_draws(const ErrorCoherence& c, Purpose purpose, int object, std::uint64_t key) {
+  const std::uint64_t when =
+      c.episode_frames > 0 ? episode_of(c, object) : static_cast<std::uint64_t>(c.frame);
+  return Rng(stream_seed(c.seed, purpose, (key << 24) ^ when));
+}
+
 }  // namespace
 
 PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>& object_category,
@@ -76,8 +92,25 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
   std::vector<bool> proto_thing;
   std::vector<int> proto_object;  // the object of a thing proto, -1 for stuff
   std::map<int, int> stuff_proto;
+  std::vector<int> object_pixels(objects, 0);
+  std::vector<const Category*> things;
+  if (coherence.detector) {
+    for (int v = 0; v < rows; ++v)
+      for (const std::int32_t* o = object_map.ptr<std::int32_t>(v);
+           o != object_map.ptr<std::int32_t>(v) + cols; ++o)
+        if (*o >= 0 && *o < objects) ++object_pixels[*o];
+    for (const Category& c : categories.all())
+      if (c.is_thing) things.push_back(&c);
+  }
   for (int o = 0; o < objects; ++o) {
     const Category* c = categories.find(object_category[o]);
+    // Clutter: a void object detected as a thing, always the same class.
+    if (!c && !things.empty() && object_pixels[o] >= 0.002 * image_area &&
+        detector_draws(coherence, kClutter, o, static_cast<std::uint64_t>(o))
+            .chance(0.3 * strength)) {
+      Rng pick(stream_seed(coherence.seed, kClutterClass, static_cast<std::uint64_t>(o)));
+      c = things[pick.integer(0, static_cast<int>(things.size()) - 1)];
+    }
     if (!c) continue;
     if (c->is_thing) {
       proto_of_object[o] = static_cast<int>(proto_category.size());
@@ -143,6 +176,8 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     int category = 0;
     bool split = false;
     bool bleed = false;
+    bool truncated = false;
+    double cut = 0, tx = 0, ty = 0;  // truncation: pixels with (p - centroid) . t > cut are lost
     double cx = 0, cy = 0, ax = 0, ay = 0;
     int second = -1;  // index of the split-off half
   };
@@ -164,11 +199,23 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     d.missed = missed;
     if (swapped) d.category = confusable(d.category, categories, draws);
     d.bleed = coherent && draws.chance(0.2 * strength);
+    d.cx = sx[s] / area[s], d.cy = sy[s] / area[s];
+    const double cxx = sxx[s] / area[s] - d.cx * d.cx, cyy = syy[s] / area[s] - d.cy * d.cy;
+    const double cxy = sxy[s] / area[s] - d.cx * d.cy;
+    if (coherence.detector) {
+      Rng truncation = detector_draws(coherence, kTruncation, proto_object[s],
+                                      static_cast<std::uint64_t>(proto_object[s]));
+      if (truncation.chance(0.25 * strength)) {
+        const double direction = truncation.uniform(0.0, 2.0 * M_PI);
+        const double k = truncation.uniform(0.0, 0.8);
+        d.truncated = true;
+        d.tx = std::cos(direction), d.ty = std::sin(direction);
+        const double variance = cxx * d.tx * d.tx + 2.0 * cxy * d.tx * d.ty + cyy * d.ty * d.ty;
+        d.cut = k * std::sqrt(std::max(0.0, variance));
+      }
+    }
     if (split && area[s] >= 0.01 * image_area) {
       d.split = true;
-      d.cx = sx[s] / area[s], d.cy = sy[s] / area[s];
-      const double cxx = sxx[s] / area[s] - d.cx * d.cx, cyy = syy[s] / area[s] - d.cy * d.cy;
-      const double cxy = sxy[s] / area[s] - d.cx * d.cy;
       const double angle = 0.5 * std::atan2(2 * cxy, cxx - cyy);  // major axis
       d.ax = std::cos(angle), d.ay = std::sin(angle);
       d.second = next_index++;
@@ -182,8 +229,32 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     for (int u = 0; u < cols; ++u) {
       if (in[u] < 0) continue;
       const Decision& d = decision[in[u]];
-      if (d.missed) continue;
+      if (d.missed || (d.truncated && (u - d.cx) * d.tx + (v - d.cy) * d.ty > d.cut)) continue;
       out[u] = d.split && (u - d.cx) * d.ax + (v - d.cy) * d.ay > 0 ? d.second : in[u];
+    }
+  }
+  // Shifted borders (detector errors): one of a touching pair takes the other's nearby pixels.
+  if (coherence.detector) {
+    const int reach = static_cast<int>(std::lround(4 + 12 * strength));
+    const cv::Mat disc =
+        cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * reach + 1, 2 * reach + 1));
+    for (const auto& [a, b] : touching) {
+      const int ra = find(parent, a), rb = find(parent, b);
+      if (ra == rb || decision[ra].missed || decision[rb].missed) continue;
+      Rng draws = detector_draws(coherence, kBorder, proto_object[a],
+                                 (static_cast<std::uint64_t>(proto_object[a]) << 20) ^
+                                     static_cast<std::uint64_t>(proto_object[b]));
+      if (!draws.chance(0.3 * strength)) continue;
+      const bool a_takes = draws.chance(0.5);
+      const int taker = a_takes ? ra : rb, giver = a_takes ? rb : ra;
+      cv::Mat grown;
+      cv::dilate(label == taker, grown, disc);
+      for (int v = 0; v < rows; ++v) {
+        const std::uint8_t* g = grown.ptr<std::uint8_t>(v);
+        std::int32_t* out = label.ptr<std::int32_t>(v);
+        for (int u = 0; u < cols; ++u)
+          if (g[u] && out[u] == giver) out[u] = taker;
+      }
     }
   }
   // Bleeding masks (coherent model): grown into void and stuff pixels, segments in index order.

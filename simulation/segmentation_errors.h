@@ -18,6 +18,17 @@
 // size dependence (one uniform per episode against this frame's p_miss). It adds bleeding masks:
 // per episode with p = 0.2 s an object's mask grows by 1 + 3 s pixels into void and stuff pixels.
 // Those draws come from streams of (seed, object, episode), not from the Rng passed in.
+//
+// ErrorCoherence::detector adds three errors a trained detector makes and the models above do not
+// (each drawn per frame, or per episode under the coherent model, from streams of (seed, object,
+// frame or episode), so the other draws stay as they were):
+//  - clutter: an object of a category outside the set (a box, a lamp, a bag: void in the ground
+//    truth) covering at least 0.2 % of the image is detected as a thing, p = 0.3 s per object,
+//    always as the same thing class (one draw per object and seed);
+//  - truncated masks: a thing segment loses the pixels beyond a random line across it (k sigma
+//    from its centroid along a random direction, k uniform in [0, 0.8]: 20-50 % of it), p = 0.25 s;
+//  - shifted borders: of two touching same-class segments not merged, one takes the other's pixels
+//    within 4 + 12 s pixels of its own mask, p = 0.3 s per pair.
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <vector>
@@ -39,11 +50,13 @@ struct PanopticImage {
   std::vector<PanopticSegment> segments;
 };
 
-// The coherent model's episode clock (episode_frames 0: errors independent per frame).
+// The error model's choices beyond its strength: the coherent model's episode clock
+// (episode_frames 0: errors independent per frame) and the detector's errors.
 struct ErrorCoherence {
   int episode_frames = 0;
   std::uint64_t seed = 0;
   int frame = 0;
+  bool detector = false;  // also the detector's errors: clutter, truncated masks, shifted borders
 };
 
 // object_map: CV_32S object index per pixel, -1 none. object_category: category id of each

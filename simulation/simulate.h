@@ -31,6 +31,7 @@ struct SimulationOptions {
   // > 0: the coherent error model, each error held for episodes of this many frames (see
   // segmentation_errors.h); 0: errors independent per frame.
   int error_episode_frames = 0;
+  bool detector_errors = false;  // also clutter, truncated masks, shifted borders (same header)
 };
 
 struct SimulationSummary {

@@ -301,3 +301,125 @@ TEST_CASE("the coherent error model holds each object's errors for an episode", 
   // Bleeding masks take wall and floor pixels beyond what boundary jitter moves.
   CHECK(coherent_bleed > 2 * independent_bleed);
 }
+
+namespace {
+
+// Pixels of each thing segment of `image` inside `region` (a CV_8U mask), by segment id.
+std::map<std::uint32_t, int> thing_pixels_in(const PanopticImage& image, const cv::Mat& region) {
+  std::map<std::uint32_t, bool> thing;
+  for (const PanopticSegment& s : image.segments) thing[s.id] = s.is_thing;
+  std::map<std::uint32_t, int> pixels;
+  for (int v = 0; v < region.rows; ++v)
+    for (int u = 0; u < region.cols; ++u) {
+      const auto id = static_cast<std::uint32_t>(image.ids.at<int>(v, u));
+      if (region.at<std::uint8_t>(v, u) && id != 0 && thing[id]) ++pixels[id];
+    }
+  return pixels;
+}
+
+// The segment with most pixels in `pixels` (0 when empty).
+std::uint32_t dominant_segment(const std::map<std::uint32_t, int>& pixels) {
+  std::uint32_t id = 0;
+  int most = 0;
+  for (const auto& [segment, n] : pixels)
+    if (n > most) most = n, id = segment;
+  return id;
+}
+
+int thing_area(const PanopticImage& image) {
+  int area = 0;
+  for (const PanopticSegment& s : image.segments)
+    if (s.is_thing) area += s.area;
+  return area;
+}
+
+}  // namespace
+
+TEST_CASE("the detector's errors: clutter detected at its rate, masks truncated, borders shifted",
+          "[sequence]") {
+  const CategorySet categories = CategorySet::scannet20();
+  const int frames = 400;
+  const double strength = 1.0;
+  auto run = [&](const cv::Mat& objects, const std::vector<int>& category, int f, bool detector) {
+    Rng rng(static_cast<std::uint32_t>(f));
+    return predict_panoptic(objects, category, categories, strength, rng, {0, 3, f, detector});
+  };
+  SECTION("clutter: a void object of 900 pixels is a thing in 0.3 x (1 - p_miss) of the frames") {
+    // A wall, a 30 x 30 box (nyu40 29, void in the 20 classes) and a 5 x 5 one (below 0.2 %).
+    cv::Mat objects(120, 160, CV_32S, cv::Scalar(0));
+    objects(cv::Rect(40, 40, 30, 30)).setTo(1);
+    objects(cv::Rect(120, 20, 5, 5)).setTo(2);
+    const std::vector<int> category = {1, 29, 29};
+    int detected = 0;
+    std::map<int, int> classes;  // frames detected as each class
+    for (int f = 0; f < frames; ++f) {
+      for (const bool detector : {false, true}) {
+        const PanopticImage p = run(objects, category, f, detector);
+        const auto box = thing_pixels_in(p, objects == 1);
+        const auto tiny = thing_pixels_in(p, objects == 2);
+        CHECK(tiny.size() <= static_cast<std::size_t>(!box.empty()));  // only the box's bleed
+        if (!detector) {
+          CHECK(box.empty());
+          continue;
+        }
+        const std::uint32_t id = dominant_segment(box);
+        if (id == 0 || box.at(id) < 450) continue;  // half the box at least (truncation keeps 50 %)
+        ++detected;
+        for (const PanopticSegment& s : p.segments)
+          if (s.id == id) ++classes[s.category];
+      }
+    }
+    // p_miss = 0.05 + 0.6 exp(-900 / 76.8) = 0.05: expected 0.285 x 400 = 114, sd 9.
+    CHECK(detected > 80);
+    CHECK(detected < 150);
+    // One thing class, but for the class swaps (p = 0.12 s) every thing segment may take.
+    int most_class = 0;
+    for (const auto& [c, n] : classes) most_class = std::max(most_class, n);
+    CHECK(most_class >= 0.75 * detected);
+  }
+  SECTION("truncation: 0.25 x (1 - p_miss) of the frames keep 45-80 % of a thing's area") {
+    cv::Mat objects(120, 160, CV_32S, cv::Scalar(0));
+    objects(cv::Rect(50, 30, 60, 60)).setTo(1);
+    const std::vector<int> category = {1, 3};  // wall, cabinet
+    int truncated[2] = {0, 0};
+    for (int f = 0; f < frames; ++f)
+      for (const bool detector : {false, true}) {
+        const double kept = thing_area(run(objects, category, f, detector)) / 3600.0;
+        truncated[detector] += kept > 0.45 && kept < 0.8;
+      }
+    CHECK(truncated[0] == 0);
+    // Expected 0.25 x 0.95 x 400 = 95, sd 8.5.
+    CHECK(truncated[1] > 65);
+    CHECK(truncated[1] < 125);
+  }
+  SECTION(
+      "borders: of two touching cabinets, one takes a strip of the other in 0.3 of the frames") {
+    cv::Mat objects(120, 160, CV_32S, cv::Scalar(0));
+    objects(cv::Rect(40, 30, 40, 60)).setTo(1);
+    objects(cv::Rect(80, 30, 40, 60)).setTo(2);
+    const std::vector<int> category = {1, 3, 3};
+    int pairs[2] = {0, 0}, shifted[2] = {0, 0};
+    for (int f = 0; f < frames; ++f)
+      for (const bool detector : {false, true}) {
+        const PanopticImage p = run(objects, category, f, detector);
+        const auto left = thing_pixels_in(p, objects == 1);
+        const auto right = thing_pixels_in(p, objects == 2);
+        const std::uint32_t l = dominant_segment(left), r = dominant_segment(right);
+        // Missed (a split half of the other stands in with a few jittered pixels) or merged: no
+        // border between two segments.
+        if (l == 0 || r == 0 || l == r || left.at(l) < 600 || right.at(r) < 600) continue;
+        ++pairs[detector];
+        // A 16-pixel strip of a 40-pixel-wide object: the taker's segment covers >= 20 % of the
+        // other object, the boundary jitter of 4 pixels much less.
+        shifted[detector] +=
+            (right.count(l) && right.at(l) >= 480) || (left.count(r) && left.at(r) >= 480);
+      }
+    CHECK(shifted[0] == 0);
+    REQUIRE(pairs[1] > 100);
+    const double rate = static_cast<double>(shifted[1]) / pairs[1];
+    // 0.3, less the frames where a truncation cut away the taker's or the giver's border side
+    // (p = 0.25 each, about half of them on that side): about 0.24; sd 0.03 over 200 pairs.
+    CHECK(rate > 0.15);
+    CHECK(rate < 0.35);
+  }
+}
