@@ -32,7 +32,8 @@ PairEvidence pair_evidence(const Contingency& table,
     double best = 0;
     for (int t = 0; t < cols; ++t) {
       const std::int64_t c = table.at(d, t);
-      if (m[t] < options.min_voxels || c == 0 || c < options.coverage * m[t]) continue;
+      if (m[t] < options.min_voxels || c == 0 || c < options.coverage * table.target_size[t])
+        continue;
       inside.push_back(t);
       joint += c;
       sizes += m[t];

@@ -10,7 +10,10 @@
 namespace pvdb::association {
 
 struct MergeOptions {
-  double coverage = 0.5;         // a target is "inside" a detection when C >= coverage * M'_t
+  // A target is "inside" a detection when C >= coverage * M_t, all its visible voxels: a large
+  // instance seen mostly at void pixels is not inside the small detection holding its few
+  // labelled ones (M'_t would say it is).
+  double coverage = 0.5;
   double union_margin = 0.1;     // the union's IoU' must beat the best part's by this much
   // Targets with fewer visible labelled voxels are never counted covered together; seen apart
   // they count whatever their size (two detections matched them: the LAP found each worth a match).
@@ -33,8 +36,8 @@ struct PairEvidence {
 };
 
 // O(D * T + matched^2). instance_for_detection: the association's id per detection (0 = new).
-// Uses N'_d, M'_t when measured, else N_d, M_t. Throws std::invalid_argument when check(table)
-// fails or instance_for_detection is not of size D.
+// The IoUs use N'_d, M'_t when measured, else N_d, M_t. Throws std::invalid_argument when
+// check(table) fails or instance_for_detection is not of size D.
 PairEvidence pair_evidence(const Contingency& table,
                            const std::vector<std::int32_t>& instance_for_detection,
                            const MergeOptions& options);

@@ -217,6 +217,19 @@ TEST_CASE("merge evidence: one detection covering two targets, two detections ho
   e = pair_evidence(t, {1, 3}, o);
   CHECK(e.together.empty());
   CHECK_THROWS_AS(pair_evidence(t, {1}, o), std::invalid_argument);
+  // With N', M' measured: target 1 has 12 of its 24 visible voxels at labelled pixels, all 12 in
+  // d0; target 2 has 15 of 16 in d0. Union IoU' 27 / (40 + 28 - 27) = 0.66 against the best part
+  // 15 / 41 = 0.37: together. Had target 1 60 visible voxels (a large instance seen mostly at
+  // void pixels), its 12 in d0 are under half of M_t: not inside, though all of M'_t is.
+  t.joint = {12, 15, 0, 0, 0, 30};
+  t.target_size = {24, 16, 30};
+  t.detection_mapped = {40, 30};
+  t.target_labelled = {12, 16, 30};
+  CHECK(pair_evidence(t, {1, 3}, o).together == std::vector<IdPair>{{1, 2}});
+  t.target_size = {60, 16, 30};
+  CHECK(pair_evidence(t, {1, 3}, o).together.empty());
+  t.detection_mapped.clear();
+  t.target_labelled.clear();
   // Seen apart whatever their size: target 3 with 6 visible voxels (< min_voxels), matched by d1.
   t.joint = {20, 15, 0, 0, 0, 6};
   t.target_size = {24, 16, 6};
