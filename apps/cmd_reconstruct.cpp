@@ -141,6 +141,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--merge", o.merge_instances},
           {"--merge-margin", o.merge.union_margin},
           {"--merge-min-frames", o.merge.min_matched_frames},
+          {"--merge-min-age", o.merge.min_age_frames},
           {"--merge-min-together", o.merge.min_together},
           {"--merge-apart-ratio", o.merge.apart_ratio},
           {"--absorb-fragments", o.absorb_fragments},

@@ -61,11 +61,14 @@ PairEvidence pair_evidence(const Contingency& table,
   return evidence;
 }
 
-bool should_merge(int together, int apart, int matched_a, int matched_b,
+bool should_merge(int together, int apart, const MergeCandidate& a, const MergeCandidate& b,
                   const MergeOptions& options) {
+  auto established = [&options](const MergeCandidate& c) {
+    return c.matched_frames >= options.min_matched_frames ||
+           (options.min_age_frames > 0 && c.age_frames >= options.min_age_frames);
+  };
   return together > 0 && together >= options.min_together &&
-         together >= options.apart_ratio * apart &&
-         std::min(matched_a, matched_b) >= options.min_matched_frames;
+         together >= options.apart_ratio * apart && established(a) && established(b);
 }
 
 }  // namespace pvdb::association

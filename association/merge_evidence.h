@@ -23,6 +23,9 @@ struct MergeOptions {
   // Each id must have been matched in at least this many frames: a young id is more often the
   // start of a separation (an object leaving a map instance that held two) than a duplicate.
   int min_matched_frames = 4;
+  // ... or first seen at least this many frames ago (0 = off): an id this old that few frames
+  // matched is a stale piece of an object whose detections cover it, not an object coming apart.
+  int min_age_frames = 30;
 };
 
 using IdPair = std::pair<std::int32_t, std::int32_t>;  // first < second
@@ -42,9 +45,14 @@ PairEvidence pair_evidence(const Contingency& table,
                            const std::vector<std::int32_t>& instance_for_detection,
                            const MergeOptions& options);
 
-// The merge decision on a pair's counts and the frames each id of the pair was matched in. A pair
-// never covered together (together == 0) never merges, whatever min_together says.
-bool should_merge(int together, int apart, int matched_a, int matched_b,
+// One id of a pair: the frames it was matched in, and the frames since it was first seen.
+struct MergeCandidate {
+  int matched_frames = 0, age_frames = 0;
+};
+
+// The merge decision on a pair's counts and its two ids. A pair never covered together
+// (together == 0) never merges, whatever min_together says.
+bool should_merge(int together, int apart, const MergeCandidate& a, const MergeCandidate& b,
                   const MergeOptions& options);
 
 }  // namespace pvdb::association

@@ -74,6 +74,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"merge_instances", merge_instances},
           {"merge_margin", merge.union_margin},
           {"merge_min_frames", merge.min_matched_frames},
+          {"merge_min_age", merge.min_age_frames},
           {"merge_min_together", merge.min_together},
           {"merge_apart_ratio", merge.apart_ratio},
           {"absorb_fragments", absorb_fragments},
@@ -152,7 +153,7 @@ namespace {
 // its wrong class, so the two parts of one object often vote apart (a car seen as a truck).
 // Returns the number of merges.
 int merge_covered_instances(Mapper::Impl& m, const association::Contingency& table,
-                            const std::vector<std::int32_t>& matched) {
+                            const std::vector<std::int32_t>& matched, int frame) {
   const association::MergeOptions& options = m.options.merge;
   const association::PairEvidence evidence = association::pair_evidence(table, matched, options);
   for (const auto& [a, b] : evidence.together) m.instances.count_together(a, b);
@@ -165,9 +166,12 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
       const PairCounts& counts = m.instances.pair_counts().at(pair);
       const InstanceRecord* a = m.instances.find(pair.first);
       const InstanceRecord* b = m.instances.find(pair.second);
-      if (!association::should_merge(counts.together, counts.apart,
-                                     a->whole_frames + a->parted_frames,
-                                     b->whole_frames + b->parted_frames, options))
+      auto candidate = [frame](const InstanceRecord* r) {
+        return association::MergeCandidate{r->whole_frames + r->parted_frames,
+                                           frame - r->first_frame};
+      };
+      if (!association::should_merge(counts.together, counts.apart, candidate(a), candidate(b),
+                                     options))
         continue;
       if (a->merged_into != 0 || b->merged_into != 0) continue;
       const bool b_absorbs = b->voxels > a->voxels;
@@ -261,7 +265,8 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
   for (const auto& [id, delta] : changes.counts) m.instances.add_voxels(id, delta);
   for (const auto& [id, box] : changes.gained) m.extent(id).expand(box);
   if (o.merge_instances)
-    stats.merges = merge_covered_instances(m, pass1.contingency, matched.instance_for_detection);
+    stats.merges = merge_covered_instances(m, pass1.contingency, matched.instance_for_detection,
+                                           f.frame_number);
   stats.vote_ms = ms_since(t1);
 }
 
