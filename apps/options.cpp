@@ -61,7 +61,7 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "merging: frames each instance must have been matched in")
       ->capture_default_str();
   cmd.add_option("--merge-min-age", base.merge.min_age_frames,
-                 "merging: ... or frames since each instance was first seen (0 = off)")
+                 "merging: ... or sequence frames since each instance was first seen (0 = off)")
       ->check(non_negative_number())
       ->capture_default_str();
   cmd.add_option("--merge-min-together", base.merge.min_together,

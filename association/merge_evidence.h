@@ -23,8 +23,9 @@ struct MergeOptions {
   // Each id must have been matched in at least this many frames: a young id is more often the
   // start of a separation (an object leaving a map instance that held two) than a duplicate.
   int min_matched_frames = 4;
-  // ... or first seen at least this many frames ago (0 = off): an id this old that few frames
-  // matched is a stale piece of an object whose detections cover it, not an object coming apart.
+  // ... or first seen at least this many frames ago, in the sequence's frame numbers (so 30 / N
+  // integrated frames with --frame-step N; 0 = off): an id this old that few frames matched is a
+  // stale piece of an object whose detections cover it, not an object coming apart.
   int min_age_frames = 30;
 };
 
@@ -45,7 +46,7 @@ PairEvidence pair_evidence(const Contingency& table,
                            const std::vector<std::int32_t>& instance_for_detection,
                            const MergeOptions& options);
 
-// One id of a pair: the frames it was matched in, and the frames since it was first seen.
+// One id of a pair: the frames it was matched in, and the sequence frames since it was first seen.
 struct MergeCandidate {
   int matched_frames = 0, age_frames = 0;
 };

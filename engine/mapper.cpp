@@ -158,6 +158,9 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
   const association::PairEvidence evidence = association::pair_evidence(table, matched, options);
   for (const auto& [a, b] : evidence.together) m.instances.count_together(a, b);
   for (const auto& [a, b] : evidence.apart) m.instances.count_apart(a, b);
+  auto candidate = [frame](const InstanceRecord* r) {
+    return association::MergeCandidate{r->whole_frames + r->parted_frames, frame - r->first_frame};
+  };
   int merges = 0;
   for (bool again = true; again;) {
     again = false;
@@ -166,10 +169,6 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
       const PairCounts& counts = m.instances.pair_counts().at(pair);
       const InstanceRecord* a = m.instances.find(pair.first);
       const InstanceRecord* b = m.instances.find(pair.second);
-      auto candidate = [frame](const InstanceRecord* r) {
-        return association::MergeCandidate{r->whole_frames + r->parted_frames,
-                                           frame - r->first_frame};
-      };
       if (!association::should_merge(counts.together, counts.apart, candidate(a), candidate(b),
                                      options))
         continue;
