@@ -62,10 +62,10 @@ PairEvidence pair_evidence(const Contingency& table,
 }
 
 bool should_merge(int together, int apart, const MergeCandidate& a, const MergeCandidate& b,
-                  const MergeOptions& options) {
-  auto established = [&options](const MergeCandidate& c) {
+                  bool same_class, const MergeOptions& options) {
+  auto established = [&](const MergeCandidate& c) {
     return c.matched_frames >= options.min_matched_frames ||
-           (options.min_age_frames > 0 && c.age_frames >= options.min_age_frames);
+           (same_class && options.min_age_frames > 0 && c.age_frames >= options.min_age_frames);
   };
   return together > 0 && together >= options.min_together &&
          together >= options.apart_ratio * apart && established(a) && established(b);

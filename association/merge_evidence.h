@@ -52,8 +52,10 @@ struct MergeCandidate {
 };
 
 // The merge decision on a pair's counts and its two ids. A pair never covered together
-// (together == 0) never merges, whatever min_together says.
+// (together == 0) never merges, whatever min_together says. The age rule holds only for a pair
+// whose votes name one class (same_class): a stale piece of one object has that object's class,
+// where an old id of another class beside it (a sink in a counter) is another object.
 bool should_merge(int together, int apart, const MergeCandidate& a, const MergeCandidate& b,
-                  const MergeOptions& options);
+                  bool same_class, const MergeOptions& options);
 
 }  // namespace pvdb::association

@@ -169,8 +169,9 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
       const PairCounts& counts = m.instances.pair_counts().at(pair);
       const InstanceRecord* a = m.instances.find(pair.first);
       const InstanceRecord* b = m.instances.find(pair.second);
+      const bool same_class = m.instances.class_of(a->id, 0.0) == m.instances.class_of(b->id, 0.0);
       if (!association::should_merge(counts.together, counts.apart, candidate(a), candidate(b),
-                                     options))
+                                     same_class, options))
         continue;
       if (a->merged_into != 0 || b->merged_into != 0) continue;
       const bool b_absorbs = b->voxels > a->voxels;

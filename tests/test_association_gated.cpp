@@ -238,22 +238,24 @@ TEST_CASE("merge evidence: one detection covering two targets, two detections ho
   CHECK(e.apart == std::vector<IdPair>{{1, 3}});
 
   const MergeCandidate old{9, 50};
-  CHECK_FALSE(should_merge(2, 0, old, old, o));
+  CHECK_FALSE(should_merge(2, 0, old, old, true, o));
   o.min_together = 0;
-  CHECK_FALSE(should_merge(0, 0, old, old, o));  // never covered together
+  CHECK_FALSE(should_merge(0, 0, old, old, true, o));  // never covered together
   o.min_together = 3;
-  CHECK(should_merge(3, 0, old, old, o));
-  CHECK(should_merge(3, 1, old, old, o));
-  CHECK_FALSE(should_merge(5, 2, old, old, o));
-  CHECK(should_merge(6, 2, old, old, o));
-  CHECK(should_merge(3, 0, {4, 4}, {4, 4}, o));
+  CHECK(should_merge(3, 0, old, old, true, o));
+  CHECK(should_merge(3, 1, old, old, true, o));
+  CHECK_FALSE(should_merge(5, 2, old, old, true, o));
+  CHECK(should_merge(6, 2, old, old, true, o));
+  CHECK(should_merge(3, 0, {4, 4}, {4, 4}, true, o));
   // A young id, 3 matched frames of 5 since its first: more likely an object coming apart.
-  CHECK_FALSE(should_merge(3, 0, old, {3, 5}, o));
+  CHECK_FALSE(should_merge(3, 0, old, {3, 5}, true, o));
   // An old one (3 matched frames of 40: a stale piece others' detections cover) merges, unless
   // the age rule is off.
-  CHECK(should_merge(3, 0, old, {3, 40}, o));
-  CHECK(should_merge(3, 0, old, {3, 30}, o));
-  CHECK_FALSE(should_merge(3, 0, old, {3, 29}, o));
+  CHECK(should_merge(3, 0, old, {3, 40}, true, o));
+  CHECK(should_merge(3, 0, old, {3, 30}, true, o));
+  CHECK_FALSE(should_merge(3, 0, old, {3, 30}, false, o));  // another class: matched frames only
+  CHECK(should_merge(3, 0, old, {4, 5}, false, o));
+  CHECK_FALSE(should_merge(3, 0, old, {3, 29}, true, o));
   o.min_age_frames = 0;
-  CHECK_FALSE(should_merge(3, 0, old, {3, 40}, o));
+  CHECK_FALSE(should_merge(3, 0, old, {3, 40}, true, o));
 }
