@@ -76,6 +76,25 @@ Rng detector_draws(const ErrorCoherence& c, Purpose purpose, int object, std::ui
   return Rng(stream_seed(c.seed, purpose, (key << 24) ^ when));
 }
 
+// A disc of the given radius in pixels, for cv::dilate.
+cv::Mat disc(int radius) {
+  return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1));
+}
+
+// Gives segment `part` every pixel of `label` within `kernel` of its mask whose current segment
+// `may_take` accepts.
+template <typename MayTake>
+void grow_segment(cv::Mat& label, int part, const cv::Mat& kernel, const MayTake& may_take) {
+  cv::Mat grown;
+  cv::dilate(label == part, grown, kernel);
+  for (int v = 0; v < label.rows; ++v) {
+    const std::uint8_t* g = grown.ptr<std::uint8_t>(v);
+    std::int32_t* out = label.ptr<std::int32_t>(v);
+    for (int u = 0; u < label.cols; ++u)
+      if (g[u] && may_take(out[u])) out[u] = part;
+  }
+}
+
 }  // namespace
 
 PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>& object_category,
@@ -235,9 +254,7 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
   }
   // Shifted borders (detector errors): one of a touching pair takes the other's nearby pixels.
   if (coherence.detector) {
-    const int reach = static_cast<int>(std::lround(4 + 12 * strength));
-    const cv::Mat disc =
-        cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * reach + 1, 2 * reach + 1));
+    const cv::Mat reach = disc(static_cast<int>(std::lround(4 + 12 * strength)));
     for (const auto& [a, b] : touching) {
       const int ra = find(parent, a), rb = find(parent, b);
       if (ra == rb || decision[ra].missed || decision[rb].missed) continue;
@@ -247,35 +264,20 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
       if (!draws.chance(0.3 * strength)) continue;
       const bool a_takes = draws.chance(0.5);
       const int taker = a_takes ? ra : rb, giver = a_takes ? rb : ra;
-      cv::Mat grown;
-      cv::dilate(label == taker, grown, disc);
-      for (int v = 0; v < rows; ++v) {
-        const std::uint8_t* g = grown.ptr<std::uint8_t>(v);
-        std::int32_t* out = label.ptr<std::int32_t>(v);
-        for (int u = 0; u < cols; ++u)
-          if (g[u] && out[u] == giver) out[u] = taker;
-      }
+      grow_segment(label, taker, reach, [giver](int current) { return current == giver; });
     }
   }
   // Bleeding masks (coherent model): grown into void and stuff pixels, segments in index order.
-  const int bleed_radius = static_cast<int>(std::lround(1 + 3 * strength));
-  const cv::Mat kernel = cv::getStructuringElement(
-      cv::MORPH_ELLIPSE, cv::Size(2 * bleed_radius + 1, 2 * bleed_radius + 1));
+  const cv::Mat bleed = disc(static_cast<int>(std::lround(1 + 3 * strength)));
   for (int s = 0; s < protos; ++s) {
     const Decision& d = decision[s];
     if (!d.bleed || d.missed) continue;
     for (const int part : {s, d.second}) {
       if (part < 0) continue;
-      cv::Mat grown;
-      cv::dilate(label == part, grown, kernel);
-      for (int v = 0; v < rows; ++v) {
-        const std::uint8_t* g = grown.ptr<std::uint8_t>(v);
-        std::int32_t* out = label.ptr<std::int32_t>(v);
-        for (int u = 0; u < cols; ++u) {
-          const bool open = out[u] < 0 || (out[u] < protos && !proto_thing[out[u]]);
-          if (g[u] && open) out[u] = part;
-        }
-      }
+      // Into void and stuff pixels only.
+      grow_segment(label, part, bleed, [&](int current) {
+        return current < 0 || (current < protos && !proto_thing[current]);
+      });
     }
   }
   // Boundary jitter: sample the labels through a smooth random displacement field.
