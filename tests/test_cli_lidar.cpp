@@ -75,6 +75,9 @@ TEST_CASE("simulate: options of the other sensor are one-line errors") {
   CommandResult r = cli("simulate --sensor lidar --frames 5 --out " + q(d / "a"), d / "1");
   CHECK(r.exit_code != 0);
   CHECK(r.err == "error: --frames: applies to --sensor rgbd only\n");
+  r = cli("simulate --sensor lidar --seg-detector-errors --out " + q(d / "e"), d / "5");
+  CHECK(r.exit_code != 0);
+  CHECK(r.err == "error: --seg-detector-errors: applies to --sensor rgbd only\n");
   r = cli("simulate --sensor lidar --size room --out " + q(d / "b"), d / "2");
   CHECK(r.err == "error: --size: unknown LiDAR scene size 'room' (expected street or town)\n");
   r = cli("simulate --scans 3 --out " + q(d / "c"), d / "3");
