@@ -289,6 +289,11 @@ class Walker {
       where_ = owner + "metadata '" + shown(name) + "' ";
       const std::string type = get_string("type name");
       const auto size = get<std::uint32_t>("size");
+      // GridBase::saveFloatAsHalf(): this entry (the last of its name) sets the value size a
+      // grid's nodes are read at, the type name's suffix that of its delayed loads.
+      const bool half_flag = name == openvdb::GridBase::META_SAVE_HALF_FLOAT;
+      if (half_flag && type != openvdb::BoolMetadata::staticTypeName())
+        fail("has type '" + shown(type) + "', not the bool OpenVDB writes");
       if (type == openvdb::io::DelayedLoadMetadata::staticTypeName()) {
         claim(size, "value");
         const std::size_t outer_end = end_;
@@ -314,6 +319,7 @@ class Walker {
       // Types OpenVDB does not know it keeps as raw bytes (UnknownMetadata), bounded above.
       if (!known && openvdb::Metadata::isRegisteredType(type))
         fail("has type '" + shown(type) + "', whose layout this check does not know");
+      if (half_flag) half_meta_ = value[0] == 1;
     }
     where_ = owner;
   }
@@ -371,6 +377,7 @@ class Walker {
     d.shown_name = shown(openvdb::io::GridDescriptor::nameAsString(d.name));
     where_ = "grid '" + d.shown_name + "' ";
     d.type = get_string("type name");
+    const std::size_t type_at = field_;
     const std::string half_suffix = "_HalfFloat";
     const bool half =
         d.type.size() > half_suffix.size() &&
@@ -406,7 +413,14 @@ class Walker {
         openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK | openvdb::io::COMPRESS_BLOSC;
     if (compression_ & ~kKnown)
       fail("compression flags " + std::to_string(compression_) + " hold unknown bits");
+    half_meta_ = false;
     meta_map();
+    if (half_meta_ != half) {
+      field_ = type_at;
+      fail(std::string("metadata '") + openvdb::GridBase::META_SAVE_HALF_FLOAT + "' says " +
+           (half_meta_ ? "half" : "full") + " floats, its type name " + (half ? "half" : "full") +
+           ": OpenVDB would read its nodes at a size they were not written at");
+    }
     transform();
     if (!instance) {
       topology(layout);
@@ -660,6 +674,7 @@ class Walker {
   const char* node_kind_ = nullptr;
   openvdb::Coord node_origin_;
   bool has_offsets_ = false;
+  bool half_meta_ = false;  // the grid's is_saved_as_half_float metadata, so far
   std::uint32_t compression_ = 0;
   openvdb::Coord previous_key_;
   std::vector<LeafAt> leaves_;

@@ -148,6 +148,10 @@ const std::vector<Case> kMapCases = {
     {"map_huge_zip_chunk.vdb",  // unzipFromStream: new Bytef[4 GB]
      "not a readable .vdb file: grid 'tsdf' leaf at (0, 0, 0) compressed chunk of 4294967295 "
      "bytes exceeds the 12 bytes left (byte 9854)"},
+    {"map_half_flag_mismatch.vdb",  // half floats read as full: a chunk size of 2^56, new[] fails
+     "not a readable .vdb file: grid 'tsdf' metadata 'is_saved_as_half_float' says full floats, "
+     "its type name half: OpenVDB would read its nodes at a size they were not written at (byte "
+     "73)"},
     {"map_raw_chunk_overflow.vdb",  // bloscFromStream copies 28 raw bytes into a 12-byte buffer
      "not a readable .vdb file: grid 'tsdf' leaf at (0, 0, 0) raw chunk of 28 bytes where 12 "
      "are expected (byte 9886)"},
@@ -393,6 +397,44 @@ TEST_CASE("each field set wrong gives its error at its byte", "[grids][vdb_guard
     CHECK(problem_of(good.substr(0, tree.leaf_buffer + 10)) ==
           "grid 'tsdf' leaf at (0, 0, 0) buffer value mask of 64 bytes exceeds the 10 bytes left" +
               at_byte(tree.leaf_buffer));
+  }
+}
+
+TEST_CASE("a grid's half-float metadata must agree with its type name", "[grids][vdb_guard]") {
+  // OpenVDB reads a grid's nodes at the size is_saved_as_half_float says, its delayed loads at
+  // the size of the type name's suffix: a file where they disagree is misread (a chunk size read
+  // from inside a value array).
+  openvdb::initialize();
+  for (const bool half : {false, true}) {
+    INFO("written as half " << half);
+    auto tsdf = openvdb::FloatGrid::create(0.15f);
+    tsdf->setName("tsdf");
+    for (int i = 0; i < 3; ++i) tsdf->tree().setValueOn(openvdb::Coord(i, 0, 0), 0.01f * i);
+    tsdf->setSaveFloatAsHalf(half);  // the bool metadata, in both cases
+    std::ostringstream out;
+    openvdb::io::Stream(out).write(openvdb::GridPtrVec{tsdf});
+    const std::string good = out.str();
+    const fs::path path = pvdb::testing::scratch_root() / "guard_half.vdb";
+    pvdb::testing::write_text(path, good);
+    REQUIRE_NOTHROW(pvdb::check_vdb_file(path));
+
+    const std::size_t value_at = after(good, "is_saved_as_half_float") + 4 + 4 + 4;
+    REQUIRE(good.substr(value_at - 8, 4) == "bool");
+    REQUIRE(good[value_at] == static_cast<char>(half));
+    std::string b = good;
+    b[value_at] = static_cast<char>(!half);
+    const std::size_t type_at = after(good, "tsdf");
+    CHECK(problem_of(b) == std::string("grid 'tsdf' metadata 'is_saved_as_half_float' says ") +
+                               (half ? "full" : "half") + " floats, its type name " +
+                               (half ? "half" : "full") +
+                               ": OpenVDB would read its nodes at a size they were not written at" +
+                               at_byte(type_at));
+    b = good;
+    b.replace(value_at - 8, 4, "int8");  // an int8 of 1 would also read as true
+    CHECK(problem_of(b) ==
+          "grid 'tsdf' metadata 'is_saved_as_half_float' has type 'int8', not the bool OpenVDB "
+          "writes" +
+              at_byte(value_at - 4));
   }
 }
 
