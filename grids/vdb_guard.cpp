@@ -280,8 +280,10 @@ class Walker {
   }
 
   // ---- metadata (MetaMap::readMeta, Metadata::read) -----------------------------------------
-  void meta_map() {
+  // Returns the map's is_saved_as_half_float flag (false when absent).
+  bool meta_map() {
     const std::string owner = where_;
+    bool half_meta = false;
     const auto count = get<std::uint32_t>("metadata count");
     for (std::uint32_t i = 0; i < count; ++i) {
       where_ = owner;
@@ -319,9 +321,10 @@ class Walker {
       // Types OpenVDB does not know it keeps as raw bytes (UnknownMetadata), bounded above.
       if (!known && openvdb::Metadata::isRegisteredType(type))
         fail("has type '" + shown(type) + "', whose layout this check does not know");
-      if (half_flag) half_meta_ = value[0] == 1;
+      if (half_flag) half_meta = value[0] == 1;
     }
     where_ = owner;
+    return half_meta;
   }
 
   // io::DelayedLoadMetadata::readValue: a leaf count, then a mask byte and a chunk size per
@@ -413,12 +416,11 @@ class Walker {
         openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK | openvdb::io::COMPRESS_BLOSC;
     if (compression_ & ~kKnown)
       fail("compression flags " + std::to_string(compression_) + " hold unknown bits");
-    half_meta_ = false;
-    meta_map();
-    if (half_meta_ != half) {
+    const bool half_meta = meta_map();
+    if (half_meta != half) {
       field_ = type_at;
       fail(std::string("metadata '") + openvdb::GridBase::META_SAVE_HALF_FLOAT + "' says " +
-           (half_meta_ ? "half" : "full") + " floats, its type name " + (half ? "half" : "full") +
+           (half_meta ? "half" : "full") + " floats, its type name " + (half ? "half" : "full") +
            ": OpenVDB would read its nodes at a size they were not written at");
     }
     transform();
@@ -674,7 +676,6 @@ class Walker {
   const char* node_kind_ = nullptr;
   openvdb::Coord node_origin_;
   bool has_offsets_ = false;
-  bool half_meta_ = false;  // the grid's is_saved_as_half_float metadata, so far
   std::uint32_t compression_ = 0;
   openvdb::Coord previous_key_;
   std::vector<LeafAt> leaves_;
