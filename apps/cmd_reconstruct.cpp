@@ -138,6 +138,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--containment", as.lap.containment},
           {"--parted-ratio", as.lap.parted_ratio},
           {"--part-min-whole", as.lap.part_min_whole},
+          {"--established-votes", as.lap.established_votes},
           {"--merge", o.merge_instances},
           {"--merge-margin", o.merge.union_margin},
           {"--merge-min-frames", o.merge.min_matched_frames},
@@ -146,7 +147,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--merge-apart-ratio", o.merge.apart_ratio},
           {"--absorb-fragments", o.absorb_fragments},
           {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
-          {"--lap-union", as.lap.known_union ? "known" : "all"},
+          {"--lap-union", association::lap_union_name(as.lap)},
           {"mapper", o.to_json()}};
 }
 

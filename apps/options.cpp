@@ -1,5 +1,6 @@
 #include "apps/options.h"
 
+#include <cmath>
 #include <stdexcept>
 
 #include "apps/cli_checks.h"
@@ -50,9 +51,14 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "young target may hold two objects: its part starts an instance)")
       ->check(non_negative_number())
       ->capture_default_str();
+  cmd.add_option("--established-votes", base.association.lap.established_votes,
+                 "lap: votes at which a voxel's instance weight counts as established (the cap of "
+                 "the weight tallies)")
+      ->capture_default_str();
   cmd.add_option("--lap-union", lap_union,
                  "lap: IoU union over what the map knows (known: mapped detection voxels, target "
-                 "voxels at labelled pixels) | all (every visible voxel, as hungarian)")
+                 "voxels at labelled pixels) | weighted (those voxels by their capped instance "
+                 "weights) | all (every visible voxel, as hungarian)")
       ->capture_default_str();
   cmd.add_option("--merge-margin", base.merge.union_margin,
                  "merging: IoU by which a detection's union of two instances must beat either part")
@@ -159,6 +165,9 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
     throw std::invalid_argument("--birth-iou must be in [0, 1)");
   if (!(o.association.lap.parted_ratio >= 0))
     throw std::invalid_argument("--parted-ratio must be non-negative");
+  if (!(o.association.lap.established_votes > 0) ||
+      !std::isfinite(o.association.lap.established_votes))
+    throw std::invalid_argument("--established-votes must be a positive number");
   if (!(o.association.lap.containment >= 0))
     throw std::invalid_argument("--containment must be non-negative");
   if (!(o.merge.apart_ratio >= 0))
@@ -170,9 +179,11 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
   if (vote_weight != "one" && vote_weight != "tsdf")
     throw std::invalid_argument("--vote-weight must be one or tsdf, not '" + vote_weight + "'");
   o.tsdf_vote_weight = vote_weight == "tsdf";
-  if (lap_union != "known" && lap_union != "all")
-    throw std::invalid_argument("--lap-union must be known or all, not '" + lap_union + "'");
-  o.association.lap.known_union = lap_union == "known";
+  if (lap_union != "known" && lap_union != "weighted" && lap_union != "all")
+    throw std::invalid_argument("--lap-union must be known, weighted or all, not '" + lap_union +
+                                "'");
+  o.association.lap.known_union = lap_union != "all";
+  o.association.lap.weighted_iou = lap_union == "weighted";
   o.point_weighting = parse_point_weighting(weighting);
   if (o.min_segment_points < 0)
     throw std::invalid_argument("--min-segment-points must be non-negative");

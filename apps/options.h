@@ -13,7 +13,7 @@ struct MapperCliOptions {
   bool no_color = false;
   int pixel_stride = 0;
   std::string association = "lap", likelihood = "iou", threshold = "paper", outliers = "none";
-  std::string merge = "auto", vote_weight = "one", lap_union = "known";
+  std::string merge = "auto", vote_weight = "one", lap_union = "weighted";
   std::string weighting = "constant";  // point frames
   // "released": the authors' released configuration for every option not given explicitly
   // (see kReleasedPreset in options.cpp); "none": this project's defaults.

@@ -75,6 +75,30 @@ void check(const Contingency& table) {
           fail("joint count above N'_d or M'_t");
       }
   }
+  const bool no_weights = table.joint_weight.empty() && table.detection_mapped_weight.empty() &&
+                          table.target_labelled_weight.empty();
+  const bool full_weights =
+      full_mapped && table.joint_weight.size() == table.joint.size() &&
+      table.detection_mapped_weight.size() == static_cast<std::size_t>(rows) &&
+      table.target_labelled_weight.size() == cols;
+  if (!no_weights && !full_weights)
+    fail("weight tallies are not of sizes D x T, D and T beside N'_d and M'_t");
+  if (full_weights) {
+    for (int d = 0; d < rows; ++d)
+      if (table.detection_mapped_weight[d] < table.detection_mapped[d])
+        fail("weight of N'_d below its voxel count");
+    for (std::size_t t = 0; t < cols; ++t)
+      if (table.target_labelled_weight[t] < table.target_labelled[t])
+        fail("weight of M'_t below its voxel count");
+    for (int d = 0; d < rows; ++d)
+      for (std::size_t t = 0; t < cols; ++t) {
+        const std::size_t i = static_cast<std::size_t>(d) * cols + t;
+        if (table.joint_weight[i] < table.joint[i] ||
+            table.joint_weight[i] > table.detection_mapped_weight[d] ||
+            table.joint_weight[i] > table.target_labelled_weight[t])
+          fail("joint weight outside [C, min(weight of N'_d, weight of M'_t)]");
+      }
+  }
   const bool no_moments = table.detection_moments.empty() && table.target_moments.empty();
   const bool full_moments = table.detection_moments.size() == static_cast<std::size_t>(rows) &&
                             table.target_moments.size() == cols;

@@ -2,6 +2,7 @@
 // What the integration pass measures for association in one frame, over the voxels visible in
 // that frame near the observed surface: for each (detection, current voxel instance) pair the
 // number of voxels in both, plus each side's total. Everything IoU needs for all pairs at once.
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <vector>
@@ -29,6 +30,11 @@ struct Contingency {
   // N'_d: voxels of detection d that already carry an instance (thing or stuff) in the map;
   // M'_t: voxels of targets[t] seen at a labelled pixel (a segment, not void).
   std::vector<std::int64_t> detection_mapped, target_labelled;
+  // Optional (empty = not measured; only with N'_d and M'_t), how established the map's labels
+  // are: each voxel's instance weight, capped and in fixed point (vote_weight_units), summed over
+  // the voxels of C[d,t] (joint_weight, D x T), of N'_d (detection_mapped_weight) and of M'_t
+  // (target_labelled_weight).
+  std::vector<std::int64_t> joint_weight, detection_mapped_weight, target_labelled_weight;
   // Filled only for the Bhattacharyya likelihood: moments of each detection's and target's voxels.
   std::vector<Moments> detection_moments, target_moments;
 
@@ -36,6 +42,14 @@ struct Contingency {
     return joint[static_cast<std::size_t>(d) * targets.size() + t];
   }
 };
+
+// A voxel's instance weight as the integer the weight tallies sum: min(weight, cap) in units of
+// 1/16 vote, at least 1 (a voxel that lost its last vote still counts a little), so that the sums
+// are exact, the same for any split of the work, and positive for every voxel they count.
+inline std::int64_t vote_weight_units(float weight, float cap) {
+  const float w = weight < cap ? weight : cap;
+  return w > 0 ? std::max<std::int64_t>(1, static_cast<std::int64_t>(w * 16.0f + 0.5f)) : 1;
+}
 
 // The sizes the union of an IoU counts: N'_d and M'_t when `known` is set and they were measured,
 // else N_d and M_t.
@@ -45,7 +59,9 @@ const std::vector<std::int64_t>& union_target_sizes(const Contingency& table, bo
 // Throws std::invalid_argument unless the table is consistent: sizes match D and T, targets are
 // sorted, distinct and non-zero, counts are non-negative, every C[d,t] <= min(N_d, M_t), the
 // moment vectors are either empty or of sizes D and T, and N'_d, M'_t are either both empty or of
-// sizes D and T with C[d,t] <= N'_d <= N_d and C[d,t] <= M'_t <= M_t.
+// sizes D and T with C[d,t] <= N'_d <= N_d and C[d,t] <= M'_t <= M_t, and the weight tallies are
+// either all empty or (with N'_d, M'_t) of sizes D x T, D and T, each at least the voxels it sums
+// and joint_weight[d,t] at most detection_mapped_weight[d] and target_labelled_weight[t].
 void check(const Contingency& table);
 
 }  // namespace pvdb::association

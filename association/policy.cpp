@@ -37,13 +37,15 @@ Matrix lap_scores(const Contingency& table, const LapOptions& options,
     throw std::invalid_argument("map evidence is not of sizes D and T");
   const std::vector<std::int64_t>& n = union_detection_sizes(table, options.known_union);
   const std::vector<std::int64_t>& m = union_target_sizes(table, options.known_union);
+  const bool weighted = options.weighted_iou && options.known_union && !table.joint_weight.empty();
   Matrix s{rows, cols, std::vector<double>(table.joint.size(), 0.0)};
   for (int t = 0; t < cols; ++t) {
     double total = 0;
     if (evidence)
       for (const auto& [category, votes] : evidence->target_votes[t]) total += votes;
     for (int d = 0; d < rows; ++d) {
-      const std::int64_t c = table.at(d, t);
+      const std::size_t i = static_cast<std::size_t>(d) * cols + t;
+      const std::int64_t c = table.joint[i];
       if (c == 0) continue;
       double agreement = 1.0;
       if (evidence) {
@@ -52,9 +54,12 @@ Matrix lap_scores(const Contingency& table, const LapOptions& options,
         const double own = it == votes.end() ? 0.0 : it->second;
         agreement = (own + 0.5 * options.class_prior) / (total + options.class_prior);
       }
-      const double iou = static_cast<double>(c) / static_cast<double>(n[d] + m[t] - c);
-      s.values[static_cast<std::size_t>(d) * cols + t] =
-          iou * (1.0 - options.class_weight * (1.0 - agreement));
+      const double iou = weighted ? static_cast<double>(table.joint_weight[i]) /
+                                        static_cast<double>(table.detection_mapped_weight[d] +
+                                                            table.target_labelled_weight[t] -
+                                                            table.joint_weight[i])
+                                  : static_cast<double>(c) / static_cast<double>(n[d] + m[t] - c);
+      s.values[i] = iou * (1.0 - options.class_weight * (1.0 - agreement));
     }
   }
   return s;
@@ -236,6 +241,11 @@ std::string to_string(ThresholdRule rule) {
       break;
   }
   return "fixed";
+}
+
+std::string lap_union_name(const LapOptions& options) {
+  if (!options.known_union) return "all";
+  return options.weighted_iou ? "weighted" : "known";
 }
 
 }  // namespace pvdb::association

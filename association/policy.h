@@ -20,7 +20,9 @@
 //   1. s[d,t] = IoU'[d,t] * (1 - class_weight * (1 - p_t(c_d))), where IoU' = C / (N'_d + M'_t - C)
 //      counts in the union only what the map can know (detection voxels that already carry an
 //      instance, target voxels seen at labelled pixels; the raw N_d, M_t when those are not
-//      measured), and p_t(c_d) is the share of target t's class votes (plus class_prior
+//      measured); with weighted_iou (and weight tallies) each of those voxels counts by its
+//      capped instance weight, so that labels the map holds firmly weigh more than labels one
+//      or two frames painted. p_t(c_d) is the share of target t's class votes (plus class_prior
 //      pseudo-votes split evenly between agree and disagree) for the detection's category: an
 //      established instance of another class needs more overlap, a fresh one is near neutral.
 //   2. The LAP on the D x (T + D) matrix [s | birth], birth[d, T+d] = birth_iou and -inf elsewhere,
@@ -63,6 +65,9 @@ struct LapOptions {
   bool known_union = true;    // IoU' over N'_d, M'_t; false: the raw N_d, M_t of every method
   double parted_ratio = 3.0;  // a part joins when whole frames > parted_ratio x parted frames
   int part_min_whole = 2;     // ... and only a target matched whole in at least this many frames
+  // Instance weights are tallied up to this many votes (an established voxel), > 0.
+  double established_votes = 4.0;
+  bool weighted_iou = true;  // step 1's IoU' over instance weights instead of voxel counts
 };
 
 // What the map knows beyond this frame's contingency, for Method::kLap: the category of each
@@ -128,5 +133,7 @@ ThresholdChoice parse_threshold(const std::string& text);
 std::string to_string(Method method);
 std::string to_string(Likelihood likelihood);
 std::string to_string(ThresholdRule rule);
+// --lap-union's word for options' union: "known", "weighted" or "all".
+std::string lap_union_name(const LapOptions& options);
 
 }  // namespace pvdb::association

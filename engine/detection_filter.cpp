@@ -9,8 +9,7 @@
 namespace pvdb {
 
 std::size_t filter_detection_outliers(const std::vector<LeafSet>& leaves,
-                                      SegmentBuffer& voxel_segment,
-                                      const std::vector<int>& detection_of_segment,
+                                      SegmentBuffer& voxel_segment, const SegmentLabels& labels,
                                       association::Contingency& table,
                                       const association::OutlierOptions& options,
                                       double voxel_size) {
@@ -21,7 +20,7 @@ std::size_t filter_detection_outliers(const std::vector<LeafSet>& leaves,
   for (std::size_t i = 0; i < voxel_segment.size(); ++i) {
     const int s = voxel_segment[i];
     if (s < 0) continue;
-    const int d = detection_of_segment[s];
+    const int d = labels.detection_of_segment[s];
     if (d >= 0) members[d].push_back(static_cast<std::uint32_t>(i));
   }
   std::vector<std::vector<char>> keep(table.num_detections);
@@ -48,11 +47,22 @@ std::size_t filter_detection_outliers(const std::vector<LeafSet>& leaves,
       const std::uint32_t i = members[d][k];
       voxel_segment[i] = -1;
       --table.detection_size[d];
-      const std::int32_t current = leaves[i / 512].instance->buffer().data()[i % 512];
-      if (current != 0 && !table.detection_mapped.empty()) --table.detection_mapped[d];
+      const LeafSet& leaf = leaves[i / 512];
+      const std::int32_t current = leaf.instance->buffer().data()[i % 512];
+      const std::int64_t units = association::vote_weight_units(
+          leaf.instance_weight->buffer().data()[i % 512], labels.weight_cap);
+      const bool weights = !table.joint_weight.empty();
+      if (current != 0 && !table.detection_mapped.empty()) {
+        --table.detection_mapped[d];
+        if (weights) table.detection_mapped_weight[d] -= units;
+      }
       const auto t = std::lower_bound(table.targets.begin(), table.targets.end(), current);
-      if (t != table.targets.end() && *t == current)
-        --table.joint[static_cast<std::size_t>(d) * table.targets.size() + (t - table.targets.begin())];
+      if (t != table.targets.end() && *t == current) {
+        const std::size_t cell =
+            static_cast<std::size_t>(d) * table.targets.size() + (t - table.targets.begin());
+        --table.joint[cell];
+        if (weights) table.joint_weight[cell] -= units;
+      }
       ++dropped;
     }
   }

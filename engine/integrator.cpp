@@ -543,7 +543,8 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
             segments[n] = segment;
             if (segment >= 0) labelled[n >> 6] |= std::uint64_t{1} << (n & 63);
             tallies->record(*tally, o.x() + x, o.y() + y, o.z() + z,
-                            leaf.instance->buffer().data()[n], segment);
+                            leaf.instance->buffer().data()[n],
+                            leaf.instance_weight->buffer().data()[n], segment);
           }
         }
       }

@@ -10,6 +10,7 @@ LabelTallies::LabelTallies(const SegmentLabels& labels)
         t.slot_of_instance.assign(labels.is_thing_instance->size(), -1);
         t.detection_size.assign(labels.num_detections, 0);
         t.detection_mapped.assign(labels.num_detections, 0);
+        t.detection_mapped_weight.assign(labels.num_detections, 0);
         if (labels.moments) t.detection_moments.assign(labels.num_detections, {});
         return t;
       }) {}
@@ -19,7 +20,9 @@ std::int32_t LabelTallies::add_slot(Tally& tally, std::int32_t instance) const {
   tally.instance_of_slot.push_back(instance);
   tally.target.push_back(0);
   tally.target_labelled.push_back(0);
+  tally.target_labelled_weight.push_back(0);
   tally.joint.resize(tally.joint.size() + labels_.num_detections, 0);
+  tally.joint_weight.resize(tally.joint_weight.size() + labels_.num_detections, 0);
   if (labels_.moments) tally.target_moments.emplace_back();
   return slot;
 }
@@ -32,6 +35,7 @@ association::Contingency LabelTallies::merge(double voxel_size) {
   c.num_detections = num_det;
   c.detection_size.assign(num_det, 0);
   c.detection_mapped.assign(num_det, 0);
+  c.detection_mapped_weight.assign(num_det, 0);
   if (labels_.moments) c.detection_moments.assign(num_det, {});
   // The columns: thing instances that share a voxel with some detection, sorted by id.
   for (const Tally& t : tallies_)
@@ -48,11 +52,14 @@ association::Contingency LabelTallies::merge(double voxel_size) {
   c.joint.assign(static_cast<std::size_t>(num_det) * num_targets, 0);
   c.target_size.assign(num_targets, 0);
   c.target_labelled.assign(num_targets, 0);
+  c.joint_weight.assign(c.joint.size(), 0);
+  c.target_labelled_weight.assign(num_targets, 0);
   if (labels_.moments) c.target_moments.assign(num_targets, {});
   for (const Tally& t : tallies_) {
     for (int d = 0; d < num_det; ++d) {
       c.detection_size[d] += t.detection_size[d];
       c.detection_mapped[d] += t.detection_mapped[d];
+      c.detection_mapped_weight[d] += t.detection_mapped_weight[d];
     }
     if (labels_.moments)
       for (int d = 0; d < num_det; ++d) c.detection_moments[d].merge(t.detection_moments[d]);
@@ -60,9 +67,13 @@ association::Contingency LabelTallies::merge(double voxel_size) {
       const std::int32_t col = column[t.instance_of_slot[s]];
       if (col < 0) continue;
       const std::int64_t* row = t.joint.data() + s * num_det;
-      for (int d = 0; d < num_det; ++d)
+      const std::int64_t* weight_row = t.joint_weight.data() + s * num_det;
+      for (int d = 0; d < num_det; ++d) {
         c.joint[static_cast<std::size_t>(d) * num_targets + col] += row[d];
+        c.joint_weight[static_cast<std::size_t>(d) * num_targets + col] += weight_row[d];
+      }
       c.target_size[col] += t.target[s];
+      c.target_labelled_weight[col] += t.target_labelled_weight[s];
       c.target_labelled[col] += t.target_labelled[s];
       if (labels_.moments) c.target_moments[col].merge(t.target_moments[s]);
     }

@@ -55,6 +55,7 @@ struct SegmentLabels {
   int num_detections = 0;
   const std::vector<char>* is_thing_instance = nullptr;  // indexed by instance id
   bool moments = false;  // accumulate voxel-set moments (Bhattacharyya)
+  float weight_cap = 4.0f;  // instance weights are tallied up to this (vote_weight_units)
 };
 
 class LabelTallies {
@@ -65,8 +66,11 @@ class LabelTallies {
     std::vector<std::int64_t> target;           // per slot: visible voxels of the instance
     std::vector<std::int64_t> target_labelled;  // ... seen at a labelled pixel
     std::vector<std::int64_t> joint;            // slot-major: [slot * D + detection] -> voxels
+    std::vector<std::int64_t> target_labelled_weight;  // per slot: vote_weight_units of those
+    std::vector<std::int64_t> joint_weight;            // as joint, in vote_weight_units
     std::vector<std::int64_t> detection_size;
     std::vector<std::int64_t> detection_mapped;  // detection voxels already carrying an instance
+    std::vector<std::int64_t> detection_mapped_weight;  // ... their vote_weight_units
     std::vector<association::Moments> detection_moments;
     std::vector<association::Moments> target_moments;  // per slot
   };
@@ -75,25 +79,37 @@ class LabelTallies {
 
   Tally& local() { return tallies_.local(); }
 
-  // One visible voxel at index (x, y, z), currently of instance `current`, seen showing
-  // `segment` (-1 = void).
-  void record(Tally& tally, int x, int y, int z, std::int32_t current, int segment) const {
+  // One visible voxel at index (x, y, z), currently of instance `current` with instance weight
+  // `weight`, seen showing `segment` (-1 = void).
+  void record(Tally& tally, int x, int y, int z, std::int32_t current, float weight,
+              int segment) const {
     const std::vector<char>& thing = *labels_.is_thing_instance;
     const bool current_is_thing =
         current > 0 && current < static_cast<std::int32_t>(thing.size()) && thing[current];
+    const std::int64_t units =
+        current != 0 ? association::vote_weight_units(weight, labels_.weight_cap) : 0;
     int slot = -1;
     if (current_is_thing) {
       slot = slot_of(tally, current);
       ++tally.target[slot];
-      if (segment >= 0) ++tally.target_labelled[slot];
+      if (segment >= 0) {
+        ++tally.target_labelled[slot];
+        tally.target_labelled_weight[slot] += units;
+      }
       if (labels_.moments) tally.target_moments[slot].add(x, y, z);
     }
     const int det = segment >= 0 ? labels_.detection_of_segment[segment] : -1;
     if (det < 0) return;
     ++tally.detection_size[det];
-    if (current != 0) ++tally.detection_mapped[det];
+    if (current != 0) {
+      ++tally.detection_mapped[det];
+      tally.detection_mapped_weight[det] += units;
+    }
     if (labels_.moments) tally.detection_moments[det].add(x, y, z);
-    if (slot >= 0) ++tally.joint[static_cast<std::size_t>(slot) * labels_.num_detections + det];
+    if (slot < 0) return;
+    const std::size_t cell = static_cast<std::size_t>(slot) * labels_.num_detections + det;
+    ++tally.joint[cell];
+    tally.joint_weight[cell] += units;
   }
 
   // The merged table (moments in metres).

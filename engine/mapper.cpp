@@ -70,7 +70,8 @@ nlohmann::json MapperOptions::to_json() const {
           {"lap_containment", association.lap.containment},
           {"lap_parted_ratio", association.lap.parted_ratio},
           {"lap_part_min_whole", association.lap.part_min_whole},
-          {"lap_union", association.lap.known_union ? "known" : "all"},
+          {"lap_established_votes", association.lap.established_votes},
+          {"lap_union", association::lap_union_name(association.lap)},
           {"merge_instances", merge_instances},
           {"merge_margin", merge.union_margin},
           {"merge_min_frames", merge.min_matched_frames},
@@ -204,9 +205,8 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<Segment>& segments = *f.segments;
   const SegmentLabels& labels = *f.labels;
-  stats.outlier_voxels =
-      filter_detection_outliers(leaves, pass1.voxel_segment, labels.detection_of_segment,
-                                pass1.contingency, o.outliers, o.voxel_size);
+  stats.outlier_voxels = filter_detection_outliers(leaves, pass1.voxel_segment, labels,
+                                                   pass1.contingency, o.outliers, o.voxel_size);
   association::MapEvidence evidence;
   for (std::size_t s = 0; s < segments.size(); ++s)
     if (labels.detection_of_segment[s] >= 0)
@@ -408,6 +408,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
     }
     labels.is_thing_instance = &m.instances.thing_flags();
     labels.moments = o.association.likelihood == association::Likelihood::kBhattacharyya;
+    labels.weight_cap = static_cast<float>(o.association.lap.established_votes);
   }
   stats.preprocess_ms = ms_since(t0);
 
@@ -478,6 +479,7 @@ FrameStats Mapper::integrate(const PointFrameInput& in) {
         labels.detection_of_segment[s] = labels.num_detections++;
     labels.is_thing_instance = &m.instances.thing_flags();
     labels.moments = o.association.likelihood == association::Likelihood::kBhattacharyya;
+    labels.weight_cap = static_cast<float>(o.association.lap.established_votes);
   }
   stats.preprocess_ms = ms_since(t0);
 

@@ -354,6 +354,7 @@ IntegrationResult integrate_points(MapGrids& grids, const std::vector<LeafSet>& 
       std::int32_t* segments = nullptr;
       std::uint64_t* labelled = nullptr;
       const std::int32_t* ids = leaf.instance->buffer().data();
+      const float* id_weights = leaf.instance_weight->buffer().data();
       if (labels) {
         segments = result.voxel_segment.data() + li * kLeafVoxels;
         labelled = result.labelled.data() + li * kMaskWords;
@@ -373,7 +374,7 @@ IntegrationResult integrate_points(MapGrids& grids, const std::vector<LeafSet>& 
           segments[n] = sums.best_segment[n];
           if (sums.best_segment[n] >= 0) labelled[word] |= std::uint64_t{1} << (n & 63);
           tallies->record(*tally, o.x() + (n >> 6), o.y() + ((n >> 3) & 7), o.z() + (n & 7), ids[n],
-                          sums.best_segment[n]);
+                          id_weights[n], sums.best_segment[n]);
           sums.best_abs[n] = std::numeric_limits<float>::infinity();
         }
       }

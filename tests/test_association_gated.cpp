@@ -197,6 +197,56 @@ TEST_CASE("a part of a split detection joins its target only when the target is 
   CHECK(r.parted_targets.empty());
 }
 
+TEST_CASE("the weighted IoU counts each known voxel by its capped instance weight", "[lap]") {
+  // One detection of 60 mapped voxels, 30 of them on target 7 (50 labelled voxels). The 30 shared
+  // voxels hold 1 vote each (16 units), the detection's other 30 voxels 4 votes (an established
+  // neighbour), the target's other 20 voxels 2 votes. Counted: IoU' = 30 / (60 + 50 - 30) = 0.375;
+  // weighted: 480 / (480 + 1920 + 480 + 640 - 480) = 480 / 3040.
+  Contingency t;
+  t.num_detections = 1;
+  t.targets = {7};
+  t.joint = {30};
+  t.detection_size = {100};
+  t.target_size = {70};
+  t.detection_mapped = {60};
+  t.target_labelled = {50};
+  t.joint_weight = {30 * 16};
+  t.detection_mapped_weight = {30 * 16 + 30 * 64};
+  t.target_labelled_weight = {30 * 16 + 20 * 32};
+  REQUIRE_NOTHROW(check(t));
+  LapOptions o = lap().lap;
+  CHECK(o.weighted_iou);  // the default
+  CHECK(lap_scores(t, o, nullptr)(0, 0) == Approx(480.0 / 3040.0));
+  CHECK(lap_union_name(o) == "weighted");
+  o.weighted_iou = false;
+  CHECK(lap_scores(t, o, nullptr)(0, 0) == Approx(0.375));
+  CHECK(lap_union_name(o) == "known");
+  o.weighted_iou = true;
+  o.known_union = false;  // the raw union ignores the weights too
+  CHECK(lap_scores(t, o, nullptr)(0, 0) == Approx(30.0 / 140.0));
+  CHECK(lap_union_name(o) == "all");
+  // The tallies come together, beside N'_d and M'_t, each at least the voxels it counts (every
+  // voxel counts at least 1 unit) and the joint within both sides.
+  t.target_labelled_weight.clear();
+  CHECK_THROWS_AS(check(t), std::invalid_argument);
+  t.target_labelled_weight = {49};  // below M'_t = 50 voxels
+  CHECK_THROWS_AS(check(t), std::invalid_argument);
+  t.target_labelled_weight = {30 * 16 + 20 * 32};
+  t.joint_weight = {29};  // below C = 30
+  CHECK_THROWS_AS(check(t), std::invalid_argument);
+  t.joint_weight = {30 * 16 + 20 * 32 + 1};  // above the target's
+  CHECK_THROWS_AS(check(t), std::invalid_argument);
+}
+
+TEST_CASE("instance weights are tallied capped, in sixteenths of a vote, at least one", "[lap]") {
+  CHECK(vote_weight_units(0.0f, 4.0f) == 1);
+  CHECK(vote_weight_units(0.01f, 4.0f) == 1);
+  CHECK(vote_weight_units(1.0f, 4.0f) == 16);
+  CHECK(vote_weight_units(2.5f, 4.0f) == 40);
+  CHECK(vote_weight_units(9.0f, 4.0f) == 64);
+  CHECK(vote_weight_units(-1.0f, 4.0f) == 1);
+}
+
 TEST_CASE("merge evidence: one detection covering two targets, two detections holding two",
           "[merge]") {
   // d0 covers targets 1 (20 of 24) and 2 (15 of 16): union IoU' 35 / (40 + 40 - 35) = 0.78

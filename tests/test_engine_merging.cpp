@@ -173,6 +173,42 @@ TEST_CASE("a fragment few later frames matched joins the instance of its class i
   CHECK(Mapper(o).absorb_fragments() == 0);
 }
 
+TEST_CASE("the weighted IoU leaves an instance with the detection on its established voxels",
+          "[panoptic][lap]") {
+  // The box's left half (columns < 80) is an object seen alone in frames 0-4 (the right half shows
+  // void); frame 5 detects both halves as one segment (a merged detection), which paints the right
+  // half with the left's id at weight 1; frames 6-9 detect the halves apart. By voxel counts the
+  // two halves overlap instance 1 about equally and the right one (a column wider) takes it in
+  // frame 6, the left joins as its part, and once parts outnumber a third of the whole frames
+  // (frame 8) the left starts new instances: its voxels lose a vote in frames 8 and 9 (8 -> 6).
+  // Weighted by instance weight (5-6 votes, capped at 4, against 1) the left half keeps it.
+  const std::vector<Primitive> scene{{Primitive::kBox, {-0.4, -0.25, 1.5}, {0.4, 0.25, 1.8}, 1}};
+  const Eigen::Vector3d left(-0.2, 0, 1.5);
+  auto run = [&](bool weighted) {
+    MapperOptions o = panoptic_options();
+    o.association.lap.weighted_iou = weighted;
+    Mapper mapper(o);
+    for (int i = 0; i < 10; ++i) {
+      std::vector<Labelled> labelled{{1, thing(kSofa)}};
+      if (i >= 6) labelled.push_back({-1, thing(kSofa)});
+      integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, labelled,
+                         [i](cv::Mat& index, const cv::Mat&) {
+                           cv::Mat half = index.colRange(80, index.cols);
+                           if (i < 5) half.setTo(-1, half == 0);
+                           if (i >= 6) half.setTo(1, half == 0);
+                         });
+    }
+    return mapper;
+  };
+  CHECK(MapperOptions().association.lap.weighted_iou);  // the default
+  const Mapper weighted = run(true);
+  CHECK(weighted.sample(left).instance == 1);
+  CHECK(weighted.sample(left).instance_weight == 10.0f);
+  const Mapper counted = run(false);
+  CHECK(counted.sample(left).instance == 1);
+  CHECK(counted.sample(left).instance_weight == 6.0f);
+}
+
 TEST_CASE("two ids of one object first seen apart merge into one with the summed votes",
           "[panoptic][merge]") {
   const Eigen::Vector3d left(-0.2, 0, 1.5), right(0.2, 0, 1.5);
