@@ -15,8 +15,8 @@ namespace pvdb {
 
 // voxel_segment: leaves x 512 segment per visible voxel (-1 none); labels.detection_of_segment
 // maps a segment to its contingency row, labels.weight_cap says how the weight tallies were
-// capped. Detection moments, when present, are refitted to the kept
-// voxels (metres, `voxel_size`). Returns the number of voxels dropped.
+// capped. Detection moments, when present, are refitted to the kept voxels (metres,
+// `voxel_size`). Returns the number of voxels dropped.
 std::size_t filter_detection_outliers(const std::vector<LeafSet>& leaves,
                                       SegmentBuffer& voxel_segment, const SegmentLabels& labels,
                                       association::Contingency& table,

@@ -188,6 +188,14 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
   return merges;
 }
 
+// The fields of a frame's SegmentLabels that come from the map and its options, the same for
+// both front ends.
+void set_map_labels(SegmentLabels& labels, const Mapper::Impl& m) {
+  labels.is_thing_instance = &m.instances.thing_flags();
+  labels.moments = m.options.association.likelihood == association::Likelihood::kBhattacharyya;
+  labels.weight_cap = static_cast<float>(m.options.association.lap.established_votes);
+}
+
 // What association needs of a labelled frame, from either front end.
 struct LabelledFrame {
   const std::vector<Segment>* segments = nullptr;
@@ -406,9 +414,7 @@ FrameStats Mapper::integrate(const FrameInput& in) {
       if (pixels[s] < min_pixels) continue;
       labels.detection_of_segment[s] = labels.num_detections++;
     }
-    labels.is_thing_instance = &m.instances.thing_flags();
-    labels.moments = o.association.likelihood == association::Likelihood::kBhattacharyya;
-    labels.weight_cap = static_cast<float>(o.association.lap.established_votes);
+    set_map_labels(labels, m);
   }
   stats.preprocess_ms = ms_since(t0);
 
@@ -477,9 +483,7 @@ FrameStats Mapper::integrate(const PointFrameInput& in) {
     for (int s = 0; s < num_segments; ++s)
       if (seg->segments[s].is_thing && points_of_segment[s] >= o.min_segment_points)
         labels.detection_of_segment[s] = labels.num_detections++;
-    labels.is_thing_instance = &m.instances.thing_flags();
-    labels.moments = o.association.likelihood == association::Likelihood::kBhattacharyya;
-    labels.weight_cap = static_cast<float>(o.association.lap.established_votes);
+    set_map_labels(labels, m);
   }
   stats.preprocess_ms = ms_since(t0);
 
