@@ -382,11 +382,21 @@ FrameStats Mapper::integrate(const FrameInput& in) {
       for (int v = rows.begin(); v != rows.end(); ++v) {
         const int* row = resampled.ptr<int>(v);
         const float* d = frame.depth.ptr<float>(v);
+        // Counted in runs of one segment: an increment per pixel would wait on the previous
+        // pixel's store to the same counter.
+        int run_segment = -1, run = 0;
         for (int u = 0; u < cols; ++u) {
           const bool known = static_cast<unsigned>(row[u]) < num;
           bad |= !known && row[u] != -1;  // -1 is void already
-          if (known && d[u] > 0) ++local[row[u]];
+          const int counted = known && d[u] > 0 ? row[u] : -1;
+          if (counted != run_segment) {
+            if (run_segment >= 0) local[run_segment] += run;
+            run_segment = counted;
+            run = 0;
+          }
+          ++run;
         }
+        if (run_segment >= 0) local[run_segment] += run;
       }
       if (bad) out_of_range = true;
     });
