@@ -83,9 +83,12 @@ void InstanceTable::merge(std::int32_t from, std::int32_t into) {
     if (p.second == from) p.second = into;
     if (p.first == p.second) continue;
     if (p.first > p.second) std::swap(p.first, p.second);
+    // The larger of the two counts, not their sum: a frame in which one detection covered
+    // `from`, `into` and the third id (or three detections held them) counted for both pairs,
+    // and the sum would count it twice.
     PairCounts& c = pairs_[p];
-    c.together += counts.together;
-    c.apart += counts.apart;
+    c.together = std::max(c.together, counts.together);
+    c.apart = std::max(c.apart, counts.apart);
     if (c.together > 0) together_.insert(p);
   }
 }

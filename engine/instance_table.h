@@ -53,7 +53,8 @@ class InstanceTable {
     return together_;
   }
   // Moves `from` into `into`: class votes summed, voxel count moved, frames widened, `from`
-  // marked merged_into; pair counts of `from` go to `into` (summed), the pair itself dropped.
+  // marked merged_into; pair counts of `from` go to `into` (the larger of the two pairs' counts,
+  // a lower bound of their distinct frames), the pair itself dropped.
   // O(pairs) for the scan, O(pairs of `from` x log pairs) for the moves.
   void merge(std::int32_t from, std::int32_t into);
 

@@ -244,8 +244,10 @@ TEST_CASE("instance table JSON round trip keeps votes, frames and stuff ids", "[
   REQUIRE_THROWS_WITH(InstanceTable::from_json(bad, "broken.json"), Catch::Contains("broken.json"));
 }
 
-TEST_CASE("merging moves the pair counts of the merged id; covered-together pairs are listed",
-          "[votes][merging]") {
+TEST_CASE(
+    "merging moves the pair counts of the merged id, keeping the larger; covered-together pairs "
+    "are listed",
+    "[votes][merging]") {
   InstanceTable t;
   for (int i = 0; i < 5; ++i) t.create_thing(0);  // ids 1..5
   t.count_apart(1, 2);
@@ -253,11 +255,13 @@ TEST_CASE("merging moves the pair counts of the merged id; covered-together pair
   t.count_together(2, 3);
   t.count_apart(2, 3);
   t.count_apart(3, 4);
+  t.count_apart(3, 4);
   t.count_apart(2, 4);
   t.count_together(4, 5);
   using Pairs = std::set<std::pair<std::int32_t, std::int32_t>>;
   CHECK(t.together_pairs() == Pairs{{2, 3}, {4, 5}});
-  // 3 into 2: (2,3) is dropped; (3,4) joins (2,4); the others stay.
+  // 3 into 2: (2,3) is dropped; (3,4) joins (2,4) with the larger count, 2 (the frame that
+  // counted (2,4) may be one of the two that counted (3,4): a sum of 3 could count it twice).
   t.merge(3, 2);
   CHECK(t.pair_counts().size() == 3);
   CHECK(t.pair_counts().at({1, 2}).apart == 1);
