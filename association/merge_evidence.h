@@ -19,7 +19,7 @@ struct MergeOptions {
   // they count whatever their size (two detections matched them: the LAP found each worth a match).
   std::int64_t min_voxels = 10;
   int min_together = 3;          // frames with one detection covering both, at least
-  double apart_ratio = 3.0;      // together must reach apart_ratio x the frames seen apart
+  double apart_ratio = 1.5;      // together must reach apart_ratio x the frames seen apart
   // Each id must have been matched in at least this many frames: a young id is more often the
   // start of a separation (an object leaving a map instance that held two) than a duplicate.
   int min_matched_frames = 4;

@@ -294,8 +294,8 @@ TEST_CASE("merge evidence: one detection covering two targets, two detections ho
   o.min_together = 3;
   CHECK(should_merge(3, 0, old, old, true, o));
   CHECK(should_merge(3, 1, old, old, true, o));
-  CHECK_FALSE(should_merge(5, 2, old, old, true, o));
-  CHECK(should_merge(6, 2, old, old, true, o));
+  CHECK_FALSE(should_merge(4, 3, old, old, true, o));  // 4 < 1.5 x 3
+  CHECK(should_merge(6, 4, old, old, true, o));        // 6 = 1.5 x 4
   CHECK(should_merge(3, 0, {4, 4}, {4, 4}, true, o));
   // A young id, 3 matched frames of 5 since its first: more likely an object coming apart.
   CHECK_FALSE(should_merge(3, 0, old, {3, 5}, true, o));

@@ -546,7 +546,7 @@ TEST_CASE("reconstruct --preset released: the released code's settings, explicit
   CHECK(defaults["merge_instances"] == true);
   CHECK(defaults["lap_union"] == "weighted");
   CHECK(defaults["lap_established_votes"] == 4.0);
-  CHECK(defaults["merge_apart_ratio"] == 3.0);
+  CHECK(defaults["merge_apart_ratio"] == 1.5);
   CHECK(defaults["merge_min_together"] == 3);
   CHECK(defaults["merge_min_age"] == 30);
   const json merging =
