@@ -533,3 +533,48 @@ TEST_CASE("segment ids out of range are void: the same map as those pixels at -1
   check_same_instances(maps, tables);
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE(
+    "segments under --min-segment-pixels: their pixels with valid depth, counted across "
+    "holes and neighbours",
+    "[panoptic][segments]") {
+  // A wall facing the camera; a patch of it split into two thing segments in alternating column
+  // pairs, every third column a depth hole, and a stuff segment around them. Each segment is kept
+  // exactly when its pixel count with valid depth (counted here pixel by pixel) reaches the
+  // minimum.
+  const std::vector<Primitive> scene{{Primitive::kPlane, {0, 0, 2.0}, {0, 0, -1}, 1}};
+  const Eigen::Matrix4d pose = Eigen::Matrix4d::Identity();
+  const auto r = pvdb::testing::render(scene, kCamera, pose);
+  cv::Mat depth = r.depth.clone();
+  SegmentationFrame seg;
+  seg.segments = {thing(kChair), thing(kTable), stuff(kWall)};
+  seg.segment_index = cv::Mat(depth.rows, depth.cols, CV_32S, cv::Scalar(2));
+  std::vector<int> valid(3, 0);
+  for (int v = 0; v < depth.rows; ++v)
+    for (int u = 0; u < depth.cols; ++u) {
+      const bool patch = v >= 40 && v < 50 && u >= 60 && u < 80;
+      if (patch) seg.segment_index.at<int>(v, u) = (u / 2) % 2;
+      if (patch && u % 3 == 0) depth.at<float>(v, u) = 0;
+      if (depth.at<float>(v, u) > 0) ++valid[seg.segment_index.at<int>(v, u)];
+    }
+  REQUIRE(valid[0] == 70);  // columns 60, 61, 64, 65, ..., 76, 77 but the holes 60, 69, 72
+  REQUIRE(valid[1] == 60);
+  auto kept = [&](int min_pixels) {
+    MapperOptions o = panoptic_options();
+    o.min_segment_pixels = min_pixels;
+    Mapper mapper(o);
+    FrameInput in;
+    in.depth = depth;
+    in.intrinsics = kCamera;
+    in.camera_to_world = pose;
+    in.segmentation = &seg;
+    const FrameStats s = mapper.integrate(in);
+    return std::make_pair(s.detections, s.stuff_segments);
+  };
+  CHECK(kept(60) == std::make_pair(2, 1));
+  CHECK(kept(61) == std::make_pair(1, 1));  // the table's 60 pixels fall short
+  CHECK(kept(70) == std::make_pair(1, 1));
+  CHECK(kept(71) == std::make_pair(0, 1));
+  CHECK(kept(valid[2]) == std::make_pair(0, 1));
+  CHECK(kept(valid[2] + 1) == std::make_pair(0, 0));
+}
