@@ -41,6 +41,7 @@ std::size_t filter_detection_outliers(const std::vector<LeafSet>& leaves,
   });
   if (!table.detection_moments.empty()) table.detection_moments = refit;
   std::size_t dropped = 0;
+  const bool weights = !table.joint_weight.empty();
   for (int d = 0; d < table.num_detections; ++d) {
     for (std::size_t k = 0; k < members[d].size(); ++k) {
       if (keep[d][k]) continue;
@@ -49,9 +50,10 @@ std::size_t filter_detection_outliers(const std::vector<LeafSet>& leaves,
       --table.detection_size[d];
       const LeafSet& leaf = leaves[i / 512];
       const std::int32_t current = leaf.instance->buffer().data()[i % 512];
-      const std::int64_t units = association::vote_weight_units(
-          leaf.instance_weight->buffer().data()[i % 512], labels.weight_cap);
-      const bool weights = !table.joint_weight.empty();
+      const std::int64_t units =
+          weights ? association::vote_weight_units(leaf.instance_weight->buffer().data()[i % 512],
+                                                   labels.weight_cap)
+                  : 0;
       if (current != 0 && !table.detection_mapped.empty()) {
         --table.detection_mapped[d];
         if (weights) table.detection_mapped_weight[d] -= units;
