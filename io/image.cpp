@@ -19,19 +19,38 @@ constexpr std::uint64_t kMaxPixels = 1ull << 26;
 
 enum class Want { kDepth16, kLabel, kColorRgb };
 
+// Largest encoded file read (1 GiB): a device or pipe that never ends cannot exhaust memory.
+constexpr std::size_t kMaxFileBytes = std::size_t{1} << 30;
+
+// A regular file is read in one piece of its size; anything else that opens (a pipe, a device)
+// is read to its end, so a FIFO blocks until its writer closes instead of failing.
 std::vector<unsigned char> read_bytes(const std::string& path) {
   std::error_code ec;
-  const std::uintmax_t size = std::filesystem::file_size(path, ec);
-  if (ec) {
-    if (!std::filesystem::exists(path)) throw MissingInputError(path, "file is missing");
-    throw InputError(path, "cannot open file (" + ec.message() + ")");
-  }
-  if (size == 0) throw InputError(path, "cannot decode image (empty file)");
+  const std::filesystem::file_status status = std::filesystem::status(path, ec);
+  if (status.type() == std::filesystem::file_type::not_found)
+    throw MissingInputError(path, "file is missing");
+  if (ec) throw InputError(path, "cannot open file (" + ec.message() + ")");
+  if (std::filesystem::is_directory(status))
+    throw InputError(path, "cannot open file (a directory)");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "cannot open file");
-  std::vector<unsigned char> bytes(size);
-  if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size)))
-    throw InputError(path, "read error");
+  std::vector<unsigned char> bytes;
+  if (std::filesystem::is_regular_file(status)) {
+    const std::uintmax_t size = std::filesystem::file_size(path, ec);
+    if (ec) throw InputError(path, "cannot open file (" + ec.message() + ")");
+    if (size > kMaxFileBytes) throw InputError(path, "cannot decode image (file over 1 GiB)");
+    bytes.resize(size);
+    if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size)))
+      throw InputError(path, "read error");
+  } else {
+    char chunk[1 << 16];
+    while (in.read(chunk, sizeof chunk) || in.gcount() > 0) {
+      bytes.insert(bytes.end(), chunk, chunk + in.gcount());
+      if (bytes.size() > kMaxFileBytes) throw InputError(path, "cannot decode image (over 1 GiB)");
+    }
+    if (in.bad()) throw InputError(path, "read error");
+  }
+  if (bytes.empty()) throw InputError(path, "cannot decode image (empty file)");
   return bytes;
 }
 

@@ -2,10 +2,13 @@
 // every kind of image the readers take, and one InputError naming the file for each bad one,
 // with nothing printed by the decoders themselves. The encoders: OpenCV's imread reads back
 // exactly the PNG pixels written, and the JPEG pixels within compression error.
+#include <sys/stat.h>
+
 #include <catch2/catch.hpp>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <thread>
 
 #include "fixtures.h"
 #include "input_error.h"
@@ -143,6 +146,27 @@ TEST_CASE("PNG and JPEG encoders write what OpenCV reads back", "[io][image][enc
   }
 }
 
+TEST_CASE("an image written into a FIFO is read to its end and decoded", "[io][image]") {
+  const fs::path dir = fresh_dir("image_fifo");
+  const cv::Mat mm = random_image(21, 34, CV_16UC1, 11);
+  const fs::path png = dir / "depth.png", fifo = dir / "fifo.png";
+  REQUIRE(cv::imwrite(png.string(), mm));
+  const std::string bytes = bytes_of(png);
+  REQUIRE(::mkfifo(fifo.c_str(), 0644) == 0);
+  // The writer hands the file over in two pieces; the reader must wait for the second.
+  std::thread writer([&] {
+    std::ofstream out(fifo, std::ios::binary);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
+    out.flush();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    out.write(bytes.data() + bytes.size() / 2,
+              static_cast<std::streamsize>(bytes.size() - bytes.size() / 2));
+  });
+  const cv::Mat from_fifo = read_depth(fifo.string(), 1000);
+  writer.join();
+  CHECK(same(from_fifo, read_depth(png.string(), 1000)));
+}
+
 TEST_CASE("bad images give one InputError naming the file", "[io][image][bad]") {
   const fs::path dir = fresh_dir("image_bad");
   const fs::path png = dir / "depth.png", jpg = dir / "color.jpg";
@@ -169,6 +193,8 @@ TEST_CASE("bad images give one InputError naming the file", "[io][image][bad]") 
         empty.string() + ": cannot decode image (empty file)");
   CHECK(error_of([&] { read_color_rgb(missing.string()); }) ==
         missing.string() + ": file is missing");
+  CHECK(error_of([&] { read_depth(dir.string(), 1000); }) ==
+        dir.string() + ": cannot open file (a directory)");
 
   CHECK(error_of([&] { read_depth(jpg.string(), 1000); }) ==
         jpg.string() + ": depth must be a single-channel 16-bit PNG in millimetres");
