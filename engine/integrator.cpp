@@ -10,6 +10,7 @@
 #include <map>
 #include <optional>
 
+#include "engine/column_projection.h"
 #include "engine/leaf_cells.h"
 
 namespace pvdb {
@@ -24,6 +25,7 @@ using detail::CellCollector;
 using detail::kLeafDim;
 using detail::kLeafVoxels;
 using detail::origin_of_cell;
+using detail::VoxelProjection;
 using detail::walk_leaf_cells;
 
 struct Camera {
@@ -176,6 +178,7 @@ class BandTest {
     cam_offset_ = -R.transpose() * t;
     half_extent_ = to_cam_.cwiseAbs().rowwise().sum() / 2;  // of a box of 2 x 2 x 2 centres
     truncation_ = truncation + kDepthMargin;
+    pixel_margin_ = 1e-3 + 5e-7 * std::max(width_, height_);
     float lo = 0, hi = 0;
     any_ = depths.range(lo, hi);
     z_lo_ = lo - truncation_, z_hi_ = hi + truncation_;
@@ -210,8 +213,8 @@ class BandTest {
                     int& last) {
       const double lo = f * x0 * (x0 >= 0 ? far_inv : near_inv) + centre,
                    hi = f * x1 * (x1 >= 0 ? near_inv : far_inv) + centre;
-      first = std::max(0, pixel_floor(std::max(lo, -2.0) + 0.5 - kPixelMargin));
-      last = std::min(size - 1, pixel_floor(std::min(hi, size + 1.0) + 0.5 + kPixelMargin));
+      first = std::max(0, pixel_floor(std::max(lo, -2.0) + 0.5 - pixel_margin_));
+      last = std::min(size - 1, pixel_floor(std::min(hi, size + 1.0) + 0.5 + pixel_margin_));
       return first <= last;
     };
     int u0, u1, v0, v1;
@@ -234,17 +237,18 @@ class BandTest {
     const double inv_z = 1.0 / c.z();  // one division; its rounding is far inside the margin
     const double fu = std::clamp(k_.fx * c.x() * inv_z + k_.cx, -2.0, width_ + 1.0);
     const double fv = std::clamp(k_.fy * c.y() * inv_z + k_.cy, -2.0, height_ + 1.0);
-    const int u0 = std::max(0, pixel_floor(fu + 0.5 - kPixelMargin)),
-              u1 = std::min(width_ - 1, pixel_floor(fu + 0.5 + kPixelMargin));
-    const int v0 = std::max(0, pixel_floor(fv + 0.5 - kPixelMargin)),
-              v1 = std::min(height_ - 1, pixel_floor(fv + 0.5 + kPixelMargin));
+    const int u0 = std::max(0, pixel_floor(fu + 0.5 - pixel_margin_)),
+              u1 = std::min(width_ - 1, pixel_floor(fu + 0.5 + pixel_margin_));
+    const int v0 = std::max(0, pixel_floor(fv + 0.5 - pixel_margin_)),
+              v1 = std::min(height_ - 1, pixel_floor(fv + 0.5 + pixel_margin_));
     if (u0 > u1 || v0 > v1) return false;
     return depths_.pixels_within(u0, v0, u1, v1, static_cast<float>(c.z() - truncation_),
                                  static_cast<float>(c.z() + truncation_));
   }
 
   static constexpr double kDepthMargin = 1e-4;  // metres
-  static constexpr double kPixelMargin = 1e-3;  // pixels
+  // Pixels: pass 1 projects in float, whose rounding grows with the pixel coordinates.
+  double pixel_margin_ = 0;
   const DepthPyramid& depths_;
   Intrinsics k_;
   int width_, height_;
@@ -261,6 +265,11 @@ struct BandCell {
 
 Coord octant(const Coord& o, int i, int h) {
   return o + Coord(i & 1 ? h : 0, i & 2 ? h : 0, i & 4 ? h : 0);
+}
+
+// Bits 2i and 2i + 1 set for each bit i of the 4-bit `boxes`: a column's voxels from its boxes.
+inline unsigned two_bits_each(unsigned boxes) {
+  return ((boxes & 1u) * 3u) | ((boxes & 2u) * 6u) | ((boxes & 4u) * 12u) | ((boxes & 8u) * 24u);
 }
 
 // The bit number in BandLeaves::boxes of the box of 2^3 voxels holding leaf-local voxel (x, y, z).
@@ -451,14 +460,11 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
   const float trunc = static_cast<float>(grids.settings.truncation);
   const float band = options.label_band > 0 ? options.label_band : trunc;
   const double vs = grids.settings.voxel_size;
-  const Camera cam(frame.camera_to_world);
-  const Eigen::Matrix3d Rt = cam.R.transpose();
-  const Intrinsics k = frame.k;
   const bool with_color = grids.color && !frame.color.empty();
   const int width = frame.depth.cols, height = frame.depth.rows;
   const float max_weight = options.max_weight;
-  // Camera-frame steps of one voxel along each index axis.
-  const Eigen::Vector3d step_x = Rt.col(0) * vs, step_y = Rt.col(1) * vs, step_z = Rt.col(2) * vs;
+  const VoxelProjection projection(frame.camera_to_world, vs, frame.k);
+  const float u_end = width - 0.5f, v_end = height - 0.5f;
 
   IntegrationResult result;
   std::optional<LabelTallies> tallies;
@@ -484,7 +490,7 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
         std::fill_n(labelled, kMaskWords, 0);
       }
       const Coord o = leaf.tsdf->origin();
-      const Eigen::Vector3d p0 = Rt * (Eigen::Vector3d(o.x(), o.y(), o.z()) * vs - cam.t);
+      const Eigen::Vector3d base = projection.leaf_base(o.x(), o.y(), o.z());
       float* tsdf = leaf.tsdf->buffer().data();
       float* weight = leaf.weight->buffer().data();
       const std::uint64_t marked = boxes && !options.carve ? (*boxes)[li] : ~std::uint64_t{0};
@@ -496,31 +502,32 @@ IntegrationResult integrate_depth(MapGrids& grids, const std::vector<LeafSet>& l
           const unsigned column = (marked >> box_index(x, y, 0)) & 0xF;
           if (!column) continue;
           // Phase 1: each voxel's pixel and sdf, and whether it takes the observation, with no
-          // early exit between voxels: positions (stepped as without a mask, so a voxel's
-          // arithmetic and value do not depend on it), projections with tests combined by & rather
-          // than && (no branches: 6 % of this stage), then the depth lookups.
+          // early exit between voxels: float projections (VoxelProjection, the same arithmetic
+          // with or without a mask) with tests combined by & rather than && (no branches: 6 % of
+          // this stage), then the depth lookups.
           int pixel_u[kLeafDim], pixel_v[kLeafDim];
-          float sdfs[kLeafDim];
-          double px[kLeafDim], py[kLeafDim], pz[kLeafDim];
-          Eigen::Vector3d p = p0 + step_x * x + step_y * y;
-          for (int z = 0; z < kLeafDim; ++z, p += step_z)
-            px[z] = p.x(), py[z] = p.y(), pz[z] = p.z();
-          bool inside[kLeafDim];
+          float sdfs[kLeafDim], pz[kLeafDim];
+          int inside[kLeafDim];  // 0 or 1, int-sized as the lanes it is computed in
+          const VoxelProjection::Column column_at = projection.column(base, x, y);
           for (int z = 0; z < kLeafDim; ++z) {
-            const double fu = k.fx * px[z] / pz[z] + k.cx, fv = k.fy * py[z] / pz[z] + k.cy;
-            inside[z] = ((column >> (z >> 1)) & 1) & (pz[z] > 1e-6) & (fu >= -0.5) &
-                        (fu < width - 0.5) & (fv >= -0.5) & (fv < height - 0.5);
-            pixel_u[z] = inside[z] ? static_cast<int>(fu + 0.5) : 0;
-            pixel_v[z] = inside[z] ? static_cast<int>(fv + 0.5) : 0;
+            float fu, fv;
+            pz[z] = column_at.project(z, fu, fv);
+            inside[z] =
+                (pz[z] > 1e-6f) & (fu >= -0.5f) & (fu < u_end) & (fv >= -0.5f) & (fv < v_end);
+            // Selected before the conversion, which is then always defined: no branch, and the
+            // loop vectorises (with -fno-trapping-math, engine/CMakeLists.txt).
+            pixel_u[z] = static_cast<int>((inside[z] ? fu : 0.0f) + 0.5f);
+            pixel_v[z] = static_cast<int>((inside[z] ? fv : 0.0f) + 0.5f);
           }
           unsigned takes = 0;
           for (int z = 0; z < kLeafDim; ++z) {
             const float depth = frame.depth.ptr<float>(pixel_v[z])[pixel_u[z]];
-            const float sdf = depth - static_cast<float>(pz[z]);
+            const float sdf = depth - pz[z];
             const bool in_band = sdf >= -trunc && (options.carve || sdf <= trunc);
             takes |= unsigned(inside[z] & (depth > 0) & in_band) << z;
             sdfs[z] = sdf;
           }
+          takes &= two_bits_each(column);
           // Phase 2: the updates.
           for (; takes; takes &= takes - 1) {
             const int z = __builtin_ctz(takes);

@@ -12,6 +12,7 @@
 #include <random>
 #include <vector>
 
+#include "engine/column_projection.h"
 #include "engine/integrator.h"
 #include "io/sequence.h"
 
@@ -24,7 +25,8 @@ int floor_div(int a, int b) { return static_cast<int>(std::floor(static_cast<dou
 
 // Origins of the leaves holding a voxel that pass 1 updates (no carving), the slow obvious way:
 // every voxel centre in the bounding box of the view frustum, projected on its own with pass 1's
-// rule (in front, onto a valid pixel, |depth - voxel depth| <= truncation).
+// rule and arithmetic (VoxelProjection; in front, onto a valid pixel, |depth - voxel depth| <=
+// truncation).
 std::vector<Coord> brute_force_band(const DepthFrame& f, double vs, double truncation) {
   float far = 0;
   for (int v = 0; v < f.depth.rows; ++v)
@@ -36,7 +38,6 @@ std::vector<Coord> brute_force_band(const DepthFrame& f, double vs, double trunc
   const float trunc = static_cast<float>(truncation);
   const Eigen::Matrix3d R = f.camera_to_world.topLeftCorner<3, 3>();
   const Eigen::Vector3d t = f.camera_to_world.topRightCorner<3, 1>();
-  const Eigen::Matrix3d Rt = R.transpose();
   const double z_far = far + truncation + vs;
   Eigen::Vector3d lo = t, hi = t;
   for (double u : {-1.0, f.depth.cols + 0.0})
@@ -51,15 +52,18 @@ std::vector<Coord> brute_force_band(const DepthFrame& f, double vs, double trunc
   const Coord last(floor_div(static_cast<int>(std::ceil(hi.x() / vs)) + 1, 8),
                    floor_div(static_cast<int>(std::ceil(hi.y() / vs)) + 1, 8),
                    floor_div(static_cast<int>(std::ceil(hi.z() / vs)) + 1, 8));
+  const detail::VoxelProjection projection(f.camera_to_world, vs, f.k);
   auto updated = [&](int i, int j, int k) {
-    const Eigen::Vector3d p = Rt * (Eigen::Vector3d(i, j, k) * vs - t);
-    if (p.z() <= 1e-6) return false;
-    const double fu = f.k.fx * p.x() / p.z() + f.k.cx, fv = f.k.fy * p.y() / p.z() + f.k.cy;
-    if (!(fu >= -0.5 && fu < f.depth.cols - 0.5 && fv >= -0.5 && fv < f.depth.rows - 0.5))
+    const int ox = 8 * floor_div(i, 8), oy = 8 * floor_div(j, 8), oz = 8 * floor_div(k, 8);
+    float fu, fv;
+    const float z =
+        projection.column(projection.leaf_base(ox, oy, oz), i - ox, j - oy).project(k - oz, fu, fv);
+    if (z <= 1e-6f) return false;
+    if (!(fu >= -0.5f && fu < f.depth.cols - 0.5f && fv >= -0.5f && fv < f.depth.rows - 0.5f))
       return false;
-    const float d = f.depth.at<float>(static_cast<int>(fv + 0.5), static_cast<int>(fu + 0.5));
+    const float d = f.depth.at<float>(static_cast<int>(fv + 0.5f), static_cast<int>(fu + 0.5f));
     if (!(d > 0)) return false;
-    const float sdf = d - static_cast<float>(p.z());
+    const float sdf = d - z;
     return sdf >= -trunc && sdf <= trunc;
   };
   std::vector<Coord> out;  // sorted like band_leaf_origins: by x, then y, then z

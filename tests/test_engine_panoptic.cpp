@@ -439,11 +439,13 @@ TEST_CASE("a detection overlapping two instances equally: matched at the paper's
       integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i,
                          {{1, thing(kChair)}, {2, thing(kChair)}});
     REQUIRE(mapper.instances().size() == 2);
-    // The two instances are the same size to within 2 %, so P is about (0.5, 0.5).
+    // The two instances are the same size to within 5 % (pixel rounding at the silhouettes, on
+    // pixel boundaries in this aligned scene, breaks the mirror symmetry by a few percent), so P
+    // is about (0.5, 0.5): far below 0.99.
     const nlohmann::json j = mapper.instances_json();
     const double va = j["instances"][0]["voxels"].get<double>(),
                  vb = j["instances"][1]["voxels"].get<double>();
-    REQUIRE(std::abs(va - vb) < 0.02 * va);
+    REQUIRE(std::abs(va - vb) < 0.05 * va);
     const FrameStats s = integrate_labelled(
         mapper, scene, Eigen::Matrix4d::Identity(), 2, {{1, thing(kTable)}, {2, thing(kTable)}},
         [](cv::Mat& index, const cv::Mat&) { index.setTo(0, index == 1); });
