@@ -348,59 +348,29 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   auto t0 = std::chrono::steady_clock::now();
   DepthFrame frame;
   frame.k = o.scale == 1.0 ? in.intrinsics : in.intrinsics.scaled(o.scale);
-  clip_depth(resample_nearest(in.depth, in.intrinsics, frame.k), o.depth_min, o.depth_max, m.depth_scratch);
+  const SegmentationFrame* seg = in.segmentation;
+  if (seg && (seg->segment_index.type() != CV_32S || seg->segment_index.size() != in.depth.size()))
+    throw std::invalid_argument("segmentation is not on the depth grid");
+  // Read in place; copied (into a buffer kept across frames) only when an id is out of range,
+  // which then reads as void: the copy was a third of this stage's memory traffic.
+  const cv::Mat resampled =
+      seg ? resample_nearest(seg->segment_index, in.intrinsics, frame.k) : cv::Mat();
+  const int n = seg ? static_cast<int>(seg->segments.size()) : 0;
+  const PixelCounts counts =
+      clip_depth(resample_nearest(in.depth, in.intrinsics, frame.k), o.depth_min, o.depth_max,
+                 m.depth_scratch, seg ? &resampled : nullptr, n);
   frame.depth = m.depth_scratch;
   if (o.with_color && !in.color.empty()) frame.color = resample_nearest(in.color, in.intrinsics, frame.k);
   frame.camera_to_world = in.camera_to_world;
-  stats.valid_pixels = static_cast<std::size_t>(cv::countNonZero(frame.depth));
+  stats.valid_pixels = counts.valid;
 
-  const SegmentationFrame* seg = in.segmentation;
   cv::Mat segment_index;
   LabelPass labels;
-  std::vector<int> pixels;
   double min_pixels = 0;  // --min-segment-pixels on the integration grid
   if (seg) {
-    if (seg->segment_index.type() != CV_32S || seg->segment_index.size() != in.depth.size())
-      throw std::invalid_argument("segmentation is not on the depth grid");
-    // Read in place; copied (into a buffer kept across frames) only when an id is out of range,
-    // which then reads as void: the copy was a third of this stage's memory traffic.
-    const cv::Mat resampled = resample_nearest(seg->segment_index, in.intrinsics, frame.k);
-    const int n = static_cast<int>(seg->segments.size());
-    pixels.assign(n, 0);
     min_pixels = o.min_segment_pixels * frame.k.width * frame.k.height /
                  (static_cast<double>(in.intrinsics.width) * in.intrinsics.height);
-    // Rows in parallel, pixel counts per thread (integer sums: the same for any split).
-    tbb::enumerable_thread_specific<std::vector<int>> counts(
-        [n] { return std::vector<int>(n, 0); });
-    std::atomic<bool> out_of_range{false};
-    tbb::parallel_for(tbb::blocked_range<int>(0, resampled.rows, 16), [&](const auto& rows) {
-      // Locals (not captures, which the stores might alias).
-      int* local = counts.local().data();
-      const int cols = resampled.cols;
-      const unsigned num = static_cast<unsigned>(n);
-      bool bad = false;
-      for (int v = rows.begin(); v != rows.end(); ++v) {
-        const int* row = resampled.ptr<int>(v);
-        const float* d = frame.depth.ptr<float>(v);
-        // Counted in runs of one segment: an increment per pixel would wait on the previous
-        // pixel's store to the same counter.
-        int run_segment = -1, run = 0;
-        for (int u = 0; u < cols; ++u) {
-          const bool known = static_cast<unsigned>(row[u]) < num;
-          bad |= !known && row[u] != -1;  // -1 is void already
-          const int counted = known && d[u] > 0 ? row[u] : -1;
-          if (counted != run_segment) {
-            if (run_segment >= 0) local[run_segment] += run;
-            run_segment = counted;
-            run = 0;
-          }
-          ++run;
-        }
-        if (run_segment >= 0) local[run_segment] += run;
-      }
-      if (bad) out_of_range = true;
-    });
-    if (out_of_range) {
+    if (counts.out_of_range) {
       m.segment_scratch_image.create(resampled.rows, resampled.cols, CV_32S);
       segment_index = m.segment_scratch_image;
       const unsigned num = static_cast<unsigned>(n);
@@ -415,13 +385,11 @@ FrameStats Mapper::integrate(const FrameInput& in) {
     } else {
       segment_index = resampled;
     }
-    for (const std::vector<int>& local : counts)
-      for (int s = 0; s < n; ++s) pixels[s] += local[s];
     labels.segment_index = &segment_index;
     labels.detection_of_segment.assign(n, -1);
     for (int s = 0; s < n; ++s) {
       if (!seg->segments[s].is_thing) continue;
-      if (pixels[s] < min_pixels) continue;
+      if (counts.segment[s] < min_pixels) continue;
       labels.detection_of_segment[s] = labels.num_detections++;
     }
     set_map_labels(labels, m);
@@ -450,7 +418,8 @@ FrameStats Mapper::integrate(const FrameInput& in) {
   }
 
   associate_and_vote(m, leaves, pass1,
-                     {&seg->segments, &labels, &pixels, min_pixels, in.frame_number}, stats);
+                     {&seg->segments, &labels, &counts.segment, min_pixels, in.frame_number},
+                     stats);
   m.segment_scratch = std::move(pass1.voxel_segment);
   stats.band_leaves -= m.prune_created(created);
   return stats;
