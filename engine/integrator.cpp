@@ -76,10 +76,13 @@ class DepthPyramid {
             // Invalid pixels (0, NaN, negative) count as +inf for the min and -inf for the max.
             const float* a = depth.ptr<float>(r0);
             const float* b = depth.ptr<float>(r1);
+            // Each min right after its selects: GCC 12 vectorises this order, with and without
+            // -fno-trapping-math, but not all four selects first under it.
             for (int c = 0; c < pw; ++c) {
-              const float da = a[c] > 0 ? a[c] : inf, db = b[c] > 0 ? b[c] : inf;
-              const float ea = a[c] > 0 ? a[c] : -inf, eb = b[c] > 0 ? b[c] : -inf;
+              const float x = a[c], y = b[c];
+              const float da = x > 0 ? x : inf, db = y > 0 ? y : inf;
               lo2[c] = db < da ? db : da;
+              const float ea = x > 0 ? x : -inf, eb = y > 0 ? y : -inf;
               hi2[c] = eb > ea ? eb : ea;
             }
           } else {
