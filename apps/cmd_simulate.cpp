@@ -2,6 +2,7 @@
 // exact ground truth, in ScanNet's export layout (simulation/simulate.h).
 #include <iostream>
 #include <memory>
+#include <stdexcept>
 #include <string>
 
 #include "apps/cli_checks.h"
@@ -24,6 +25,7 @@ struct SimulateArgs {
   std::string name;
   bool no_noise = false;
   std::string mesh_gt, scene, label_map;
+  std::string error_kinds;
 };
 }  // namespace
 
@@ -70,6 +72,10 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_flag("--seg-detector-errors", args->options.detector_errors,
                 "Add a detector's errors: void clutter detected as things, truncated masks, "
                 "shifted borders between touching objects");
+  cmd->add_option("--seg-error-kinds", args->error_kinds,
+                  "Only these kinds of segmentation error, comma-separated: merge, miss, class, "
+                  "split, boundary, bleed (coherent model), clutter, truncate, border (detector); "
+                  "default all");
   cmd->add_option("--name", args->name,
                   "Scene name of the ground-truth files (default sim_SIZE_SEED, or --scene)");
   cmd->add_option(
@@ -83,8 +89,8 @@ void add_simulate_command(CLI::App& app) {
       for (const CLI::Option* rgbd_only : {frames, width, height})
         if (rgbd_only->count() > 0)
           throw InputError(rgbd_only->get_name(), "applies to --sensor rgbd only");
-      for (const char* rgbd_only :
-           {"--mesh-gt", "--scene", "--label-map", "--name", "--seg-detector-errors"})
+      for (const char* rgbd_only : {"--mesh-gt", "--scene", "--label-map", "--name",
+                                    "--seg-detector-errors", "--seg-error-kinds"})
         if (cmd->get_option(rgbd_only)->count() > 0)
           throw InputError(rgbd_only, "applies to --sensor rgbd only");
       sim::LidarSimulationOptions o = args->lidar;
@@ -110,6 +116,22 @@ void add_simulate_command(CLI::App& app) {
     if (args->size.empty()) args->size = "room";
     sim::SimulationOptions options = args->options;
     options.noise = !args->no_noise;
+    if (!args->error_kinds.empty()) {
+      try {
+        options.error_kinds = sim::parse_error_kinds(args->error_kinds);
+      } catch (const std::invalid_argument& e) {
+        throw InputError("--seg-error-kinds", e.what());
+      }
+      if ((options.error_kinds & sim::kBleedErrors) && options.error_kinds != sim::kAllErrors &&
+          options.error_episode_frames == 0)
+        throw InputError("--seg-error-kinds",
+                         "bleed needs the coherent model (--seg-error-episodes)");
+      const unsigned detector = sim::kClutterErrors | sim::kTruncateErrors | sim::kBorderErrors;
+      if ((options.error_kinds & detector) && options.error_kinds != sim::kAllErrors &&
+          !options.detector_errors)
+        throw InputError("--seg-error-kinds",
+                         "clutter, truncate and border need --seg-detector-errors");
+    }
     sim::Scene scene;
     if (!args->mesh_gt.empty()) {
       if (args->scene.empty()) throw InputError("--scene", "required with --mesh-gt");

@@ -7,6 +7,9 @@
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <set>
+#include <stdexcept>
+#include <string>
+#include <utility>
 
 namespace pvdb::sim {
 
@@ -97,10 +100,34 @@ void grow_segment(cv::Mat& label, int part, const cv::Mat& kernel, const MayTake
 
 }  // namespace
 
+unsigned parse_error_kinds(const std::string& list) {
+  static const std::pair<const char*, unsigned> kNames[] = {
+      {"merge", kMergeErrors},     {"miss", kMissErrors},         {"class", kClassErrors},
+      {"split", kSplitErrors},     {"boundary", kBoundaryErrors}, {"bleed", kBleedErrors},
+      {"clutter", kClutterErrors}, {"truncate", kTruncateErrors}, {"border", kBorderErrors},
+      {"all", kAllErrors}};
+  unsigned kinds = 0;
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t comma = list.find(',', start);
+    const std::string name = list.substr(start, comma == std::string::npos ? comma : comma - start);
+    const auto* found = std::find_if(std::begin(kNames), std::end(kNames),
+                                     [&](const auto& entry) { return name == entry.first; });
+    if (found == std::end(kNames))
+      throw std::invalid_argument("unknown error kind '" + name +
+                                  "' (merge, miss, class, split, boundary, bleed, clutter, "
+                                  "truncate, border, all)");
+    kinds |= found->second;
+    if (comma == std::string::npos) return kinds;
+    start = comma + 1;
+  }
+}
+
 PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>& object_category,
                                const CategorySet& categories, double strength, Rng& rng,
                                const ErrorCoherence& coherence) {
   const bool coherent = coherence.episode_frames > 0;
+  auto applies = [&coherence](unsigned kind) { return (coherence.kinds & kind) != 0; };
   const int rows = object_map.rows, cols = object_map.cols;
   const double image_area = static_cast<double>(rows) * cols;
   const int objects = static_cast<int>(object_category.size());
@@ -124,7 +151,8 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
   for (int o = 0; o < objects; ++o) {
     const Category* c = categories.find(object_category[o]);
     // Clutter: a void object detected as a thing, always the same class.
-    if (!c && !things.empty() && object_pixels[o] >= 0.002 * image_area &&
+    if (!c && !things.empty() && applies(kClutterErrors) &&
+        object_pixels[o] >= 0.002 * image_area &&
         detector_draws(coherence, kClutter, o, static_cast<std::uint64_t>(o))
             .chance(0.3 * strength)) {
       Rng pick(stream_seed(coherence.seed, kClutterClass, static_cast<std::uint64_t>(o)));
@@ -170,7 +198,7 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     const bool merge =
         coherent ? pair_episode(coherence, proto_object[a], proto_object[b]).chance(0.4 * strength)
                  : rng.chance(0.4 * strength);
-    if (merge) parent[find(parent, a)] = find(parent, b);
+    if (merge && applies(kMergeErrors)) parent[find(parent, a)] = find(parent, b);
   }
 
   // Segment per pixel after merging, with areas, centroids and second moments.
@@ -215,13 +243,16 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     const bool swapped = draws.chance(0.12 * strength);
     const bool split = draws.chance(0.15 * strength);
     if (!thing) continue;
-    d.missed = missed;
-    if (swapped) d.category = confusable(d.category, categories, draws);
-    d.bleed = coherent && draws.chance(0.2 * strength);
+    d.missed = missed && applies(kMissErrors);
+    if (swapped) {
+      const int confused = confusable(d.category, categories, draws);  // drawn either way
+      if (applies(kClassErrors)) d.category = confused;
+    }
+    d.bleed = coherent && draws.chance(0.2 * strength) && applies(kBleedErrors);
     d.cx = sx[s] / area[s], d.cy = sy[s] / area[s];
     const double cxx = sxx[s] / area[s] - d.cx * d.cx, cyy = syy[s] / area[s] - d.cy * d.cy;
     const double cxy = sxy[s] / area[s] - d.cx * d.cy;
-    if (coherence.detector) {
+    if (coherence.detector && applies(kTruncateErrors)) {
       Rng truncation = detector_draws(coherence, kTruncation, proto_object[s],
                                       static_cast<std::uint64_t>(proto_object[s]));
       if (truncation.chance(0.25 * strength)) {
@@ -233,7 +264,7 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
         d.cut = k * std::sqrt(std::max(0.0, variance));
       }
     }
-    if (split && area[s] >= 0.01 * image_area) {
+    if (split && applies(kSplitErrors) && area[s] >= 0.01 * image_area) {
       d.split = true;
       const double angle = 0.5 * std::atan2(2 * cxy, cxx - cyy);  // major axis
       d.ax = std::cos(angle), d.ay = std::sin(angle);
@@ -253,7 +284,7 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     }
   }
   // Shifted borders (detector errors): one of a touching pair takes the other's nearby pixels.
-  if (coherence.detector) {
+  if (coherence.detector && applies(kBorderErrors)) {
     const cv::Mat reach = disc(static_cast<int>(std::lround(4 + 12 * strength)));
     for (const auto& [a, b] : touching) {
       const int ra = find(parent, a), rb = find(parent, b);
@@ -290,7 +321,7 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     fy[k] = rng.uniform(-radius, radius);
   }
   cv::Mat jittered = label;
-  if (radius > 0) {
+  if (radius > 0 && applies(kBoundaryErrors)) {
     jittered = cv::Mat(rows, cols, CV_32S);
     for (int v = 0; v < rows; ++v) {
       const int j = v / grid;

@@ -31,6 +31,7 @@
 //    within 4 + 12 s pixels of its own mask, p = 0.3 s per pair.
 #include <cstdint>
 #include <opencv2/core.hpp>
+#include <string>
 #include <vector>
 
 #include "io/categories.h"
@@ -50,13 +51,32 @@ struct PanopticImage {
   std::vector<PanopticSegment> segments;
 };
 
+// The kinds of error above, one bit each, to study one regime at a time. A kind left out is drawn
+// as usual but not applied, so every other kind makes the same errors as with all of them.
+enum ErrorKind : unsigned {
+  kMergeErrors = 1u << 0,     // under-segmentation
+  kMissErrors = 1u << 1,      // missed segments
+  kClassErrors = 1u << 2,     // confusable classes
+  kSplitErrors = 1u << 3,     // over-segmentation
+  kBoundaryErrors = 1u << 4,  // boundary jitter
+  kBleedErrors = 1u << 5,     // bleeding masks (coherent model)
+  kClutterErrors = 1u << 6,   // detector: clutter
+  kTruncateErrors = 1u << 7,  // detector: truncated masks
+  kBorderErrors = 1u << 8,    // detector: shifted borders
+  kAllErrors = (1u << 9) - 1,
+};
+// "merge,miss,class,split,boundary,bleed,clutter,truncate,border" (any subset, or "all") -> bits;
+// throws std::invalid_argument naming an unknown kind.
+unsigned parse_error_kinds(const std::string& list);
+
 // The error model's choices beyond its strength: the coherent model's episode clock
-// (episode_frames 0: errors independent per frame) and the detector's errors.
+// (episode_frames 0: errors independent per frame), the detector's errors, the kinds applied.
 struct ErrorCoherence {
   int episode_frames = 0;
   std::uint64_t seed = 0;
   int frame = 0;
   bool detector = false;  // also the detector's errors: clutter, truncated masks, shifted borders
+  unsigned kinds = kAllErrors;
 };
 
 // object_map: CV_32S object index per pixel, -1 none. object_category: category id of each

@@ -18,6 +18,7 @@
 
 #include "io/scannet_gt.h"
 #include "simulation/scene.h"
+#include "simulation/segmentation_errors.h"
 
 namespace pvdb::sim {
 
@@ -32,6 +33,7 @@ struct SimulationOptions {
   // segmentation_errors.h); 0: errors independent per frame.
   int error_episode_frames = 0;
   bool detector_errors = false;  // also clutter, truncated masks, shifted borders (same header)
+  unsigned error_kinds = kAllErrors;  // ErrorKind bits: the kinds of error applied
 };
 
 struct SimulationSummary {

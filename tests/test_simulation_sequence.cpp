@@ -423,3 +423,91 @@ TEST_CASE("the detector's errors: clutter detected at its rate, masks truncated,
     CHECK(rate < 0.35);
   }
 }
+
+TEST_CASE(
+    "one kind of segmentation error at a time: only that kind is made and drawn as in the mix",
+    "[sequence]") {
+  const CategorySet categories = CategorySet::scannet20();
+  // A wall; two touching chairs (a pair that may merge); a table of 15 % of the image (large
+  // enough to split); a small sofa (often missed).
+  cv::Mat objects(120, 160, CV_32S, cv::Scalar(0));
+  objects(cv::Rect(10, 60, 30, 40)).setTo(1);
+  objects(cv::Rect(40, 60, 30, 40)).setTo(2);
+  objects(cv::Rect(80, 20, 60, 48)).setTo(3);
+  objects(cv::Rect(120, 90, 12, 12)).setTo(4);
+  const std::vector<int> category = {1, 5, 5, 7, 6};
+  const int frames = 300;
+  // Per frame and thing object: the segments on its pixels and their classes, and whether a
+  // segment reaches beyond it.
+  struct Seen {
+    int segments = 0, pixels = 0, exact_class = 0;
+    bool beyond = false;
+  };
+  auto seen = [&](unsigned kinds, int f) {
+    Rng rng(static_cast<std::uint32_t>(f));
+    const PanopticImage p =
+        predict_panoptic(objects, category, categories, 1.5, rng, {0, 7, f, false, kinds});
+    std::map<std::uint32_t, const PanopticSegment*> by_id;
+    for (const PanopticSegment& s : p.segments) by_id[s.id] = &s;
+    std::map<std::uint32_t, std::set<int>> objects_of;
+    std::vector<std::set<std::uint32_t>> segments_of(category.size());
+    std::vector<Seen> out(category.size());
+    for (int v = 0; v < objects.rows; ++v)
+      for (int u = 0; u < objects.cols; ++u) {
+        const auto id = static_cast<std::uint32_t>(p.ids.at<int>(v, u));
+        const int o = objects.at<int>(v, u);
+        if (id == 0 || !by_id[id]->is_thing) continue;
+        objects_of[id].insert(o);
+        segments_of[o].insert(id);
+        ++out[o].pixels;
+        out[o].exact_class += by_id[id]->category == category[o];
+      }
+    for (std::size_t o = 1; o < category.size(); ++o) {
+      out[o].segments = static_cast<int>(segments_of[o].size());
+      for (const std::uint32_t id : segments_of[o]) out[o].beyond |= objects_of[id].size() > 1;
+    }
+    return out;
+  };
+  const std::vector<int> area = {0, 1200, 1200, 2880, 144};
+  int splits = 0, merges = 0, misses = 0, swaps = 0, same_misses = 0;
+  for (int f = 0; f < frames; ++f) {
+    INFO("frame " << f);
+    for (int o = 1; o <= 4; ++o) {
+      // No kind: the exact labelling.
+      const Seen none = seen(0, f)[o];
+      CHECK((none.segments == 1 && none.pixels == area[o] && none.exact_class == area[o] &&
+             !none.beyond));
+    }
+    const std::vector<Seen> split = seen(sim::kSplitErrors, f), merge = seen(sim::kMergeErrors, f),
+                            miss = seen(sim::kMissErrors, f), swap = seen(sim::kClassErrors, f),
+                            mix = seen(sim::kMissErrors | sim::kClassErrors | sim::kSplitErrors, f);
+    for (int o = 1; o <= 4; ++o) {
+      // Split only: every object whole, its class exact, in one or two segments of its own.
+      CHECK((split[o].pixels == area[o] && split[o].exact_class == area[o] && !split[o].beyond));
+      splits += split[o].segments == 2;
+      // Merge only: every object whole and exact; a segment may span the chairs, nothing else.
+      CHECK((merge[o].pixels == area[o] && merge[o].exact_class == area[o] &&
+             merge[o].segments == 1));
+      if (o == 1) merges += merge[o].beyond;
+      CHECK((!merge[o].beyond || o <= 2));
+      // Miss only: each object whole and exact, or gone.
+      CHECK((miss[o].pixels == 0 || (miss[o].pixels == area[o] && miss[o].exact_class == area[o] &&
+                                     miss[o].segments == 1 && !miss[o].beyond)));
+      misses += miss[o].pixels == 0;
+      // Class only: each object whole in one segment of its own; the class may change.
+      CHECK((swap[o].pixels == area[o] && swap[o].segments == 1 && !swap[o].beyond));
+      swaps += swap[o].exact_class == 0;
+      // Mixed with classes and splits, the same objects are missed.
+      same_misses += (mix[o].pixels == 0) == (miss[o].pixels == 0);
+    }
+  }
+  CHECK(splits > 0);
+  CHECK(merges > 0);
+  CHECK(misses > 0);
+  CHECK(swaps > 0);
+  CHECK(same_misses == 4 * frames);
+  CHECK(sim::parse_error_kinds("split,miss") == (sim::kSplitErrors | sim::kMissErrors));
+  CHECK(sim::parse_error_kinds("all") == sim::kAllErrors);
+  CHECK_THROWS_WITH(sim::parse_error_kinds("split,typo"),
+                    Catch::StartsWith("unknown error kind 'typo'"));
+}
