@@ -1,9 +1,7 @@
 #include "engine/mapper.h"
 
-#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <map>
