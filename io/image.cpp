@@ -38,7 +38,7 @@ std::vector<unsigned char> read_bytes(const std::string& path) {
   if (std::filesystem::is_regular_file(status)) {
     const std::uintmax_t size = std::filesystem::file_size(path, ec);
     if (ec) throw InputError(path, "cannot open file (" + ec.message() + ")");
-    if (size > kMaxFileBytes) throw InputError(path, "cannot decode image (file over 1 GiB)");
+    if (size > kMaxFileBytes) throw InputError(path, "cannot decode image (over 1 GiB)");
     bytes.resize(size);
     if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size)))
       throw InputError(path, "read error");
@@ -148,6 +148,9 @@ cv::Mat decode(const std::string& path, Want want) {
 }  // namespace
 
 std::optional<cv::Size> image_size(const std::string& path) {
+  // A pipe would block here and lose to this peek the bytes its reader needs.
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return std::nullopt;
   std::vector<unsigned char> bytes;
   try {
     bytes = read_bytes(path);

@@ -10,8 +10,8 @@
 
 namespace pvdb {
 
-// Width x height from a PNG or JPEG header, nothing decoded; nullopt when the file is missing or
-// its header unreadable.
+// Width x height from a PNG or JPEG header, nothing decoded; nullopt when the file is missing, not
+// a regular file (a pipe is left unread) or its header unreadable.
 std::optional<cv::Size> image_size(const std::string& path);
 
 // uint16 depth PNG -> CV_32F metres (value / units_per_metre: 1000 for millimetres); 0 and

@@ -153,6 +153,10 @@ TEST_CASE("an image written into a FIFO is read to its end and decoded", "[io][i
   REQUIRE(cv::imwrite(png.string(), mm));
   const std::string bytes = bytes_of(png);
   REQUIRE(::mkfifo(fifo.c_str(), 0644) == 0);
+  // Sizing a sequence peeks at headers: a FIFO is left unread (opening it would block).
+  CHECK(image_size(png.string()) == cv::Size(34, 21));
+  CHECK_FALSE(image_size(fifo.string()).has_value());
+  CHECK_FALSE(image_size((dir / "none.png").string()).has_value());
   // The writer hands the file over in two pieces; the reader must wait for the second.
   std::thread writer([&] {
     std::ofstream out(fifo, std::ios::binary);
