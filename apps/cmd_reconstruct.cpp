@@ -145,6 +145,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--merge-min-age", o.merge.min_age_frames},
           {"--merge-min-together", o.merge.min_together},
           {"--merge-apart-ratio", o.merge.apart_ratio},
+          {"--merge-min-contact", o.merge.min_contact_share},
           {"--absorb-fragments", o.absorb_fragments},
           {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
           {"--lap-union", association::lap_union_name(as.lap)},

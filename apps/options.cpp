@@ -78,6 +78,10 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "merging: covered-together frames must reach this many times the frames the two "
                  "instances were matched apart")
       ->capture_default_str();
+  cmd.add_option("--merge-min-contact", base.merge.min_contact_share,
+                 "merging: share of the smaller instance's face contacts with other instances "
+                 "that must be with the larger one (0 = off)")
+      ->capture_default_str();
   cmd.add_option("--absorb-fragments", base.absorb_fragments,
                  "lap: after the last frame, merge each instance at most --fragment-frames later "
                  "frames matched into the instance of its class it touches most")
@@ -172,6 +176,8 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
     throw std::invalid_argument("--containment must be non-negative");
   if (!(o.merge.apart_ratio >= 0))
     throw std::invalid_argument("--merge-apart-ratio must be non-negative");
+  if (!(o.merge.min_contact_share >= 0 && o.merge.min_contact_share <= 1))
+    throw std::invalid_argument("--merge-min-contact must be in [0, 1]");
   if (merge != "auto" && merge != "on" && merge != "off")
     throw std::invalid_argument("--merge must be auto, on or off, not '" + merge + "'");
   o.merge_instances =

@@ -27,6 +27,11 @@ struct MergeOptions {
   // integrated frames with --frame-step N; 0 = off): an id this old that few frames matched is a
   // stale piece of an object whose detections cover it, not an object coming apart.
   int min_age_frames = 30;
+  // The map's geometry: of the face contacts the smaller id's voxels make with other instances,
+  // at least this share must be with the larger id (0 = off). Two parts of one object share a
+  // long boundary; two objects side by side (two chairs, a lamp on a table) touch in a few
+  // places and mostly border the floor, walls and other things. The engine measures it.
+  double min_contact_share = 0.25;
 };
 
 using IdPair = std::pair<std::int32_t, std::int32_t>;  // first < second

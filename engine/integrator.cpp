@@ -672,6 +672,37 @@ std::int64_t relabel_leaf(openvdb::Int32Tree::LeafNodeType& leaf,
     }
   return relabelled;
 }
+
+// The leaves of `tree` whose origins lie in `origins`, probed cell by cell; nullopt when the box
+// spans so many cells that one pass over every leaf is cheaper than probing.
+template <typename Tree>
+auto leaves_in_box(Tree& tree, const openvdb::CoordBBox& origins)
+    -> std::optional<std::vector<decltype(tree.probeLeaf(openvdb::Coord()))>> {
+  constexpr std::int64_t kMaxProbes = 1 << 16;
+  // Each side at most kMaxProbes cells first, so that the product cannot overflow.
+  std::int64_t cells = 1;
+  for (int axis = 0; axis < 3 && cells <= kMaxProbes; ++axis)
+    cells *= (std::int64_t(origins.max()[axis]) - origins.min()[axis]) / kLeafDim + 1;
+  if (cells > kMaxProbes) return std::nullopt;
+  std::vector<decltype(tree.probeLeaf(openvdb::Coord()))> held;
+  for (int x = origins.min().x(); x <= origins.max().x(); x += kLeafDim)
+    for (int y = origins.min().y(); y <= origins.max().y(); y += kLeafDim)
+      for (int z = origins.min().z(); z <= origins.max().z(); z += kLeafDim)
+        if (auto* leaf = tree.probeLeaf(openvdb::Coord(x, y, z))) held.push_back(leaf);
+  return held;
+}
+
+// Calls f(id) for the id at each of the 6 face neighbours of voxel c.
+template <typename F>
+void for_each_face_neighbour(openvdb::tree::ValueAccessor<const openvdb::Int32Tree>& accessor,
+                             const openvdb::Coord& c, F&& f) {
+  for (int axis = 0; axis < 3; ++axis)
+    for (int step : {-1, 1}) {
+      openvdb::Coord q = c;
+      q[axis] += step;
+      f(accessor.getValue(q));
+    }
+}
 }  // namespace
 
 std::int64_t relabel_instances(MapGrids& grids, const std::vector<std::int32_t>& into) {
@@ -686,21 +717,11 @@ std::int64_t relabel_instances(MapGrids& grids, const std::vector<std::int32_t>&
 std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t into,
                               const openvdb::CoordBBox& origins) {
   if (origins.empty()) return 0;
-  // Past this many leaf cells in the box, one pass over every leaf is cheaper than probing.
-  constexpr std::int64_t kMaxProbes = 1 << 16;
-  // Each side at most kMaxProbes cells first, so that the product cannot overflow.
-  std::int64_t cells = 1;
-  for (int axis = 0; axis < 3 && cells <= kMaxProbes; ++axis)
-    cells *= (std::int64_t(origins.max()[axis]) - origins.min()[axis]) / kLeafDim + 1;
   std::vector<std::int32_t> table(static_cast<std::size_t>(from) + 1, 0);
   table[from] = into;
-  if (cells > kMaxProbes) return relabel_instances(grids, table);
-  std::vector<openvdb::Int32Tree::LeafNodeType*> held;
-  openvdb::Int32Tree& tree = grids.instance->tree();
-  for (int x = origins.min().x(); x <= origins.max().x(); x += kLeafDim)
-    for (int y = origins.min().y(); y <= origins.max().y(); y += kLeafDim)
-      for (int z = origins.min().z(); z <= origins.max().z(); z += kLeafDim)
-        if (auto* leaf = tree.probeLeaf(openvdb::Coord(x, y, z))) held.push_back(leaf);
+  const auto in_box = leaves_in_box(grids.instance->tree(), origins);
+  if (!in_box) return relabel_instances(grids, table);
+  const auto& held = *in_box;
   std::atomic<std::int64_t> relabelled{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, held.size()), [&](const auto& range) {
     std::int64_t here = 0;
@@ -729,14 +750,9 @@ std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(
       const std::int32_t* ids = leaf.buffer().data();
       for (int n = 0; n < kLeafVoxels; ++n) {
         if (!flagged(ids[n])) continue;
-        const openvdb::Coord c = leaf.offsetToGlobalCoord(n);
-        for (int axis = 0; axis < 3; ++axis)
-          for (int step : {-1, 1}) {
-            openvdb::Coord q = c;
-            q[axis] += step;
-            const std::int32_t other = accessor.getValue(q);
-            if (other > 0 && other != ids[n]) ++contacts[{ids[n], other}];
-          }
+        for_each_face_neighbour(accessor, leaf.offsetToGlobalCoord(n), [&](std::int32_t other) {
+          if (other > 0 && other != ids[n]) ++contacts[{ids[n], other}];
+        });
       }
     }
   });
@@ -744,6 +760,42 @@ std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(
   for (const Contacts& c : local)
     for (const auto& [pair, count] : c) all[pair] += count;
   return all;
+}
+
+InstanceContact instance_contact(const MapGrids& grids, std::int32_t of, std::int32_t with,
+                                 const openvdb::CoordBBox& origins) {
+  InstanceContact total;
+  if (origins.empty() || of <= 0) return total;
+  const openvdb::Int32Tree& tree = grids.instance->tree();
+  auto held = leaves_in_box(tree, origins);
+  if (!held) {
+    held.emplace();
+    for (auto it = tree.cbeginLeaf(); it; ++it) held->push_back(&*it);
+  }
+  const auto& leaves = *held;
+  // Integer sums per task: the same counts for any split.
+  tbb::enumerable_thread_specific<InstanceContact> local;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
+    InstanceContact& counts = local.local();
+    openvdb::tree::ValueAccessor<const openvdb::Int32Tree> accessor(tree);
+    for (std::size_t li = range.begin(); li != range.end(); ++li) {
+      const auto& leaf = *leaves[li];
+      const std::int32_t* ids = leaf.buffer().data();
+      for (int n = 0; n < kLeafVoxels; ++n) {
+        if (ids[n] != of) continue;
+        for_each_face_neighbour(accessor, leaf.offsetToGlobalCoord(n), [&](std::int32_t other) {
+          if (other <= 0 || other == of) return;
+          ++counts.with_any;
+          if (other == with) ++counts.with;
+        });
+      }
+    }
+  });
+  for (const InstanceContact& c : local) {
+    total.with += c.with;
+    total.with_any += c.with_any;
+  }
+  return total;
 }
 
 std::vector<std::int64_t> count_instance_voxels(const MapGrids& grids) {

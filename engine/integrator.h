@@ -134,6 +134,14 @@ std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t i
 std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(
     const MapGrids& grids, const std::vector<char>& of);
 
+// Face contacts of instance `of`'s voxels, which all lie in leaves with origins inside `origins`:
+// with instance `with`, and with any positive id other than `of`. Exact for any thread count.
+struct InstanceContact {
+  std::int64_t with = 0, with_any = 0;
+};
+InstanceContact instance_contact(const MapGrids& grids, std::int32_t of, std::int32_t with,
+                                 const openvdb::CoordBBox& origins);
+
 // Voxels per instance id over the whole map (index = id, size = max id + 1).
 std::vector<std::int64_t> count_instance_voxels(const MapGrids& grids);
 // Per instance id, the box of the leaf origins of the voxels holding it (index = id, size = max

@@ -2,6 +2,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -76,6 +77,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"merge_min_age", merge.min_age_frames},
           {"merge_min_together", merge.min_together},
           {"merge_apart_ratio", merge.apart_ratio},
+          {"merge_min_contact", merge.min_contact_share},
           {"absorb_fragments", absorb_fragments},
           {"fragment_frames", fragment_frames},
           {"vote_weight", tsdf_vote_weight ? "tsdf" : "one"},
@@ -175,6 +177,16 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
       if (a->merged_into != 0 || b->merged_into != 0) continue;
       const bool b_absorbs = b->voxels > a->voxels;
       const std::int32_t from = b_absorbs ? a->id : b->id, into = b_absorbs ? b->id : a->id;
+      if (options.min_contact_share > 0) {
+        // Measured only in a frame that covers the pair together: a pass over the smaller id's
+        // leaves, not repeated every frame for a pair the geometry keeps apart.
+        if (!std::binary_search(evidence.together.begin(), evidence.together.end(), pair)) continue;
+        const InstanceContact contact = instance_contact(m.grids, from, into, m.extent(from));
+        if (contact.with == 0 ||
+            static_cast<double>(contact.with) <
+                options.min_contact_share * static_cast<double>(contact.with_any))
+          continue;
+      }
       relabel_instance(m.grids, from, into, m.extent(from));
       m.move_extent(from, into);
       m.instances.merge(from, into);  // invalidates the pair iteration

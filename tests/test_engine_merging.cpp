@@ -97,6 +97,45 @@ TEST_CASE("instance contacts count face neighbours of the flagged ids", "[panopt
   }
 }
 
+TEST_CASE("an instance's contact share counts its face neighbours inside a box of leaves",
+          "[panoptic][merge]") {
+  MapSettings settings;
+  settings.with_color = false;
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    MapGrids grids = MapGrids::create(settings);
+    auto& ids = grids.instance->tree();
+    // Id 5 at (0,0,0), (1,0,0) and (0,0,9) (another leaf); id 7 at (2,0,0) and (0,1,0); id 9
+    // across a leaf border at (-1,0,0) and beside (0,0,9) at (0,0,10); id 3 far away.
+    for (const openvdb::Coord& c :
+         {openvdb::Coord(0, 0, 0), openvdb::Coord(1, 0, 0), openvdb::Coord(0, 0, 9)})
+      ids.setValue(c, 5);
+    ids.setValue({2, 0, 0}, 7);
+    ids.setValue({0, 1, 0}, 7);
+    ids.setValue({-1, 0, 0}, 9);
+    ids.setValue({0, 0, 10}, 9);
+    ids.setValue({20, 20, 20}, 3);
+    // 5's four contacts: 7 twice, 9 twice (one across a leaf border, one in the leaf at z 8).
+    const InstanceContact all =
+        instance_contact(grids, 5, 7, openvdb::CoordBBox({0, 0, 0}, {0, 0, 8}));
+    CHECK(all.with == 2);
+    CHECK(all.with_any == 4);
+    // Only the leaves whose origins the box holds are visited: the first leaf alone.
+    const InstanceContact first =
+        instance_contact(grids, 5, 9, openvdb::CoordBBox({0, 0, 0}, {0, 0, 0}));
+    CHECK(first.with == 1);
+    CHECK(first.with_any == 3);
+    // A box too large to probe falls back to every leaf, with the same counts.
+    const openvdb::CoordBBox huge({-80000, -80000, -80000}, {80000, 80000, 80000});
+    const InstanceContact everywhere = instance_contact(grids, 5, 9, huge);
+    CHECK(everywhere.with == 2);
+    CHECK(everywhere.with_any == 4);
+    const InstanceContact lone = instance_contact(grids, 3, 5, huge);
+    CHECK(lone.with + lone.with_any == 0);
+    CHECK(instance_contact(grids, 5, 7, openvdb::CoordBBox()).with_any == 0);  // empty box
+  }
+}
+
 TEST_CASE("instance extents box the leaves holding each id; a merge relabels only those",
           "[panoptic][merging]") {
   MapSettings settings;
@@ -247,6 +286,49 @@ TEST_CASE("two ids of one object first seen apart merge into one with the summed
     }
   }
   CHECK(owned > 200);
+}
+
+TEST_CASE("the contact rule keeps two chairs one detection covered apart, and merges the sofa",
+          "[panoptic][merge]") {
+  // Two chair-sized boxes 0.3 m apart (more than two truncations: their labelled voxels never
+  // touch) before a wall: frames 0-4 label the left chair, 5-9 the right one, 10-13 one
+  // detection covers both, as a segmenter merging neighbours would.
+  const std::vector<Primitive> scene{{Primitive::kBox, {-0.45, -0.25, 1.5}, {-0.15, 0.25, 1.8}, 1},
+                                     {Primitive::kBox, {0.15, -0.25, 1.5}, {0.45, 0.25, 1.8}, 2},
+                                     {Primitive::kPlane, {0, 0, 2.1}, {0, 0, -1}, 3}};
+  const auto run = [&](double min_contact_share) {
+    MapperOptions o = panoptic_options();
+    o.merge.min_contact_share = min_contact_share;
+    Mapper mapper(o);
+    int merges = 0;
+    for (int i = 0; i < 14; ++i) {
+      const int shown = i < 5 ? 1 : 2;
+      const FrameStats s = integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i,
+                                              {{shown, thing(kChair)}, {3, stuff(kWall)}},
+                                              [i](cv::Mat& index, const cv::Mat& ids) {
+                                                if (i >= 10) index.setTo(0, ids == 1);
+                                              });
+      REQUIRE(s.detections == 1);
+      merges += s.merges;
+    }
+    return std::make_pair(merges, std::move(mapper));
+  };
+  const Eigen::Vector3d left(-0.3, 0, 1.5), right(0.3, 0, 1.5);
+  {
+    const auto [merges, mapper] = run(0.0);  // counts alone: together 3 frames, apart none
+    CHECK(merges == 1);
+    CHECK(mapper.sample(left).instance == mapper.sample(right).instance);
+  }
+  const auto [merges, mapper] = run(0.25);
+  CHECK(merges == 0);
+  const std::int32_t a = mapper.sample(left).instance, b = mapper.sample(right).instance;
+  CHECK(a != 0);
+  CHECK(b != 0);
+  CHECK(a != b);
+  // The sofa's halves share their boundary: they still merge under the rule (the default).
+  CHECK(association::MergeOptions().min_contact_share == 0.25);
+  const Mapper sofa = run_sofa(true);
+  CHECK(sofa.sample({-0.2, 0, 1.5}).instance == sofa.sample({0.2, 0, 1.5}).instance);
 }
 
 TEST_CASE("two ids of one object merge though their votes give them different classes",
