@@ -172,17 +172,24 @@ void add_ray(const PassConstants& c, const Coord& o, const PointRay& r, std::int
   double t_max[3], t_delta[3], along = 0;
   for (int a = 0; a < 3; ++a) {
     cell[a] = leaf_voxel(c.org[a] + r.dir[a] * t_in - lo[a]);
-    step[a] = r.dir[a] > 0 ? 1 : (r.dir[a] < 0 ? -1 : 0);
+    // An axis the ray runs parallel to (|dir| < 1e-12: inv is +inf whatever dir's sign) is never
+    // stepped: a step would put its next face at -inf, and the walk at NaN.
+    step[a] = std::isinf(r.inv[a]) ? 0 : (r.dir[a] > 0 ? 1 : -1);
     n_step[a] = step[a] * (1 << (6 - 3 * a));  // voxel index n = 64 x + 8 y + z
     t_delta[a] = std::abs(r.inv[a]);
     t_max[a] = step[a] == 0 ? std::numeric_limits<double>::infinity()
                             : (lo[a] + cell[a] + (step[a] > 0 ? 1.0 : 0.0) - c.org[a]) * r.inv[a];
     along += (lo[a] + 0.5 + cell[a] - c.org[a]) * r.dir[a];
   }
-  // Stepping along axis a moves the voxel centre |dir[a]| further along the ray.
-  const double d_along[3] = {std::abs(r.dir[0]), std::abs(r.dir[1]), std::abs(r.dir[2])};
+  // The walk's state in scalars, so that it stays in registers: stepping along axis a moves the
+  // voxel centre |dir[a]| further along the ray.
+  double tx = t_max[0], ty = t_max[1], tz = t_max[2];
+  const double dx = t_delta[0], dy = t_delta[1], dz = t_delta[2];
+  const double ax = std::abs(r.dir[0]), ay = std::abs(r.dir[1]), az = std::abs(r.dir[2]);
+  // Cells as offsets that leave [0, 8) when negative or >= 8: one mask test for all three.
+  int cx = cell[0], cy = cell[1], cz = cell[2];
   double sdf_q = r.range - along;
-  int n = (cell[0] << 6) | (cell[1] << 3) | cell[2];
+  int n = (cx << 6) | (cy << 3) | cz;
   const float trunc = c.trunc;
   for (;;) {
     const float sdf = static_cast<float>(sdf_q * c.vs);
@@ -198,16 +205,21 @@ void add_ray(const PassConstants& c, const Coord& o, const PointRay& r, std::int
         }
       }
     }
-    // The axis of the nearest face, without branches (the choice is as good as random).
-    const int a01 = static_cast<int>(t_max[1] < t_max[0]);
-    const double t01 = std::min(t_max[1], t_max[0]);
-    const int a = t_max[2] < t01 ? 2 : a01;
-    if (std::min(t_max[2], t01) > t_out) return;
-    cell[a] += step[a];
-    if (static_cast<unsigned>(cell[a]) >= static_cast<unsigned>(kLeafDim)) return;
-    t_max[a] += t_delta[a];
-    n += n_step[a];
-    sdf_q -= d_along[a];
+    // The axis of the nearest face (x before y before z on ties), chosen without branches.
+    const bool y_first = ty < tx;
+    const double t01 = y_first ? ty : tx;
+    const bool go_z = tz < t01;
+    if ((go_z ? tz : t01) > t_out) return;
+    const bool go_y = y_first && !go_z, go_x = !y_first && !go_z;
+    tx += go_x ? dx : 0.0;
+    ty += go_y ? dy : 0.0;
+    tz += go_z ? dz : 0.0;
+    cx += go_x ? step[0] : 0;
+    cy += go_y ? step[1] : 0;
+    cz += go_z ? step[2] : 0;
+    if ((cx | cy | cz) & ~(kLeafDim - 1)) return;
+    n += go_x ? n_step[0] : (go_y ? n_step[1] : n_step[2]);
+    sdf_q -= go_x ? ax : (go_y ? ay : az);
   }
 }
 

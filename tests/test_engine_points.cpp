@@ -204,6 +204,41 @@ TEST_CASE("labelled points of two objects give two instances of the right classe
   CHECK(car_on_car > 0.95 * car_vertices);
 }
 
+TEST_CASE("rays with a component under 1e-12 of either sign are walked as parallel to that axis",
+          "[points][tsdf]") {
+  // Points x = eps off the plane x = 0 through the sensor: each ray's x component is about
+  // 2e-14 (inv = +inf whatever its sign), so it must give the map of the rays in that plane.
+  const auto map_of = [](float eps) {
+    MapperOptions o;
+    o.voxel_size = 0.1;
+    o.with_color = false;
+    Mapper mapper(o);
+    PointFrameInput in;
+    in.sensor_to_world.topRightCorner<3, 1>() = Eigen::Vector3d(0.02, 0.03, 0.01);
+    for (int i = -3; i <= 3; ++i) in.points.push_back(Eigen::Vector3f(eps, 0.1f * i, 5.0f));
+    mapper.integrate(in);
+    const auto dir = pvdb::testing::fresh_dir("points_parallel");
+    mapper.save(dir / "map.vdb");
+    return load_map(dir / "map.vdb");
+  };
+  const MapFile in_plane = map_of(0.0f);
+  REQUIRE(in_plane.grids.weight->activeVoxelCount() >= 30);  // 7 rays, a 0.6 m band each
+  for (float eps : {-1e-14f, 1e-14f}) {
+    INFO("eps " << eps);
+    const MapFile off = map_of(eps);
+    CHECK(off.grids.weight->activeVoxelCount() == in_plane.grids.weight->activeVoxelCount());
+    auto weights = off.grids.weight->getConstAccessor();
+    auto tsdf = off.grids.tsdf->getConstAccessor();
+    for (auto it = in_plane.grids.weight->cbeginValueOn(); it; ++it) {
+      float w = 0;
+      REQUIRE(weights.probeValue(it.getCoord(), w));
+      CHECK(w == *it);
+      CHECK(tsdf.getValue(it.getCoord()) ==
+            Approx(in_plane.grids.tsdf->tree().getValue(it.getCoord())).margin(1e-5));
+    }
+  }
+}
+
 TEST_CASE("point frames: the same map and instances with 1 and 2 threads",
           "[points][determinism]") {
   const CategorySet categories = semantic_kitti_categories();
