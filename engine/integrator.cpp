@@ -673,17 +673,24 @@ std::int64_t relabel_leaf(openvdb::Int32Tree::LeafNodeType& leaf,
   return relabelled;
 }
 
-// The leaves of `tree` whose origins lie in `origins`, probed cell by cell; nullopt when the box
-// spans so many cells that one pass over every leaf is cheaper than probing.
+// Every leaf of `tree` (const leaves for a const tree).
 template <typename Tree>
-auto leaves_in_box(Tree& tree, const openvdb::CoordBBox& origins)
-    -> std::optional<std::vector<decltype(tree.probeLeaf(openvdb::Coord()))>> {
+auto all_leaves(Tree& tree) {
+  std::vector<decltype(tree.probeLeaf(openvdb::Coord()))> leaves;
+  for (auto it = tree.beginLeaf(); it; ++it) leaves.push_back(&*it);
+  return leaves;
+}
+
+// The leaves of `tree` whose origins lie in `origins`, probed cell by cell, or every leaf when the
+// box spans so many cells that one pass over all of them is cheaper than probing.
+template <typename Tree>
+auto leaves_in_box(Tree& tree, const openvdb::CoordBBox& origins) {
   constexpr std::int64_t kMaxProbes = 1 << 16;
   // Each side at most kMaxProbes cells first, so that the product cannot overflow.
   std::int64_t cells = 1;
   for (int axis = 0; axis < 3 && cells <= kMaxProbes; ++axis)
     cells *= (std::int64_t(origins.max()[axis]) - origins.min()[axis]) / kLeafDim + 1;
-  if (cells > kMaxProbes) return std::nullopt;
+  if (cells > kMaxProbes) return all_leaves(tree);
   std::vector<decltype(tree.probeLeaf(openvdb::Coord()))> held;
   for (int x = origins.min().x(); x <= origins.max().x(); x += kLeafDim)
     for (int y = origins.min().y(); y <= origins.max().y(); y += kLeafDim)
@@ -719,9 +726,7 @@ std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t i
   if (origins.empty()) return 0;
   std::vector<std::int32_t> table(static_cast<std::size_t>(from) + 1, 0);
   table[from] = into;
-  const auto in_box = leaves_in_box(grids.instance->tree(), origins);
-  if (!in_box) return relabel_instances(grids, table);
-  const auto& held = *in_box;
+  const auto held = leaves_in_box(grids.instance->tree(), origins);
   std::atomic<std::int64_t> relabelled{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, held.size()), [&](const auto& range) {
     std::int64_t here = 0;
@@ -739,8 +744,7 @@ std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(
     return id > 0 && static_cast<std::size_t>(id) < of.size() && of[id];
   };
   const openvdb::Int32Tree& tree = grids.instance->tree();
-  std::vector<const openvdb::Int32Tree::LeafNodeType*> leaves;
-  for (auto it = tree.cbeginLeaf(); it; ++it) leaves.push_back(&*it);
+  const auto leaves = all_leaves(tree);
   tbb::enumerable_thread_specific<Contacts> local;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
     Contacts& contacts = local.local();
@@ -767,12 +771,7 @@ InstanceContact instance_contact(const MapGrids& grids, std::int32_t of, std::in
   InstanceContact total;
   if (origins.empty() || of <= 0) return total;
   const openvdb::Int32Tree& tree = grids.instance->tree();
-  auto held = leaves_in_box(tree, origins);
-  if (!held) {
-    held.emplace();
-    for (auto it = tree.cbeginLeaf(); it; ++it) held->push_back(&*it);
-  }
-  const auto& leaves = *held;
+  const auto leaves = leaves_in_box(tree, origins);
   // Integer sums per task: the same counts for any split.
   tbb::enumerable_thread_specific<InstanceContact> local;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
