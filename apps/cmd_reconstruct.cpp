@@ -131,6 +131,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--min-segment-pixels", o.min_segment_pixels},
           {"--min-segment-points", o.min_segment_points},
           {"--weighting", to_string(o.point_weighting)},
+          {"--point-integrator", to_string(o.point_integrator)},
           {"--class-threshold", o.class_threshold},
           {"--released-vote", o.released_vote},
           {"--birth-iou", as.lap.birth_iou},

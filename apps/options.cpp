@@ -121,6 +121,11 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "Scans: weight of a point's observation: constant (vdbfusion) | linear (drop-off "
                  "behind the surface, voxblox)")
       ->capture_default_str();
+  cmd.add_option("--point-integrator", point_integrator,
+                 "Scans: merged (the points in one voxel and segment as one ray of their mean, "
+                 "weighted by their count, as voxblox's merged integrator) | simple (a ray per "
+                 "point, as vdbfusion)")
+      ->capture_default_str();
   cmd.add_option("--min-segment-points", base.min_segment_points,
                  "Scans: segments with fewer points are ignored")
       ->capture_default_str();
@@ -191,6 +196,7 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
   o.association.lap.known_union = lap_union != "all";
   o.association.lap.weighted_iou = lap_union == "weighted";
   o.point_weighting = parse_point_weighting(weighting);
+  o.point_integrator = parse_point_integrator(point_integrator);
   if (o.min_segment_points < 0)
     throw std::invalid_argument("--min-segment-points must be non-negative");
   return o;

@@ -15,6 +15,7 @@ struct MapperCliOptions {
   std::string association = "lap", likelihood = "iou", threshold = "paper", outliers = "none";
   std::string merge = "auto", vote_weight = "one", lap_union = "weighted";
   std::string weighting = "constant";  // point frames
+  std::string point_integrator = "simple";
   // "released": the authors' released configuration for every option not given explicitly
   // (see kReleasedPreset in options.cpp); "none": this project's defaults.
   std::string preset = "none";

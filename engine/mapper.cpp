@@ -87,6 +87,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"vote_rule", released_vote ? "released" : "paper"},
           {"scores_as_votes", scores_as_votes},
           {"point_weighting", to_string(point_weighting)},
+          {"point_integrator", to_string(point_integrator)},
           {"min_segment_points", min_segment_points}};
 }
 
@@ -99,6 +100,7 @@ struct Mapper::Impl {
   SegmentBuffer segment_scratch;  // pass 1's voxel segments, lent from frame to frame
   cv::Mat segment_scratch_image;  // a frame's segment ids with out-of-range ones made void (-1)
   PointBand point_band_scratch;   // the point front end's band, reused across frames
+  PointMergeScratch point_merge_scratch;  // and its merging of points by voxel
   // Observed (active) voxels, kept up to date by each frame's pass 1 instead of a count over the
   // whole map (what a per-frame log would otherwise pay on a map of 10^8 voxels).
   std::size_t observed_voxels = 0;
@@ -465,6 +467,8 @@ FrameStats Mapper::integrate(const PointFrameInput& in) {
     if (s >= 0) ++points_of_segment[s];
   }
   stats.valid_pixels = frame.points.size();
+  if (o.point_integrator == PointIntegrator::kMerged)
+    merge_points(frame, seg ? &segment_of_point : nullptr, o.voxel_size, m.point_merge_scratch);
   PointLabelPass labels;
   if (seg) {
     labels.segment_of_point = &segment_of_point;
@@ -590,6 +594,16 @@ PointWeighting parse_point_weighting(const std::string& text) {
   if (text == "constant") return PointWeighting::kConstant;
   if (text == "linear") return PointWeighting::kLinear;
   throw std::invalid_argument("--weighting must be constant or linear, not '" + text + "'");
+}
+
+PointIntegrator parse_point_integrator(const std::string& text) {
+  if (text == "merged") return PointIntegrator::kMerged;
+  if (text == "simple") return PointIntegrator::kSimple;
+  throw std::invalid_argument("--point-integrator must be merged or simple, not '" + text + "'");
+}
+
+const char* to_string(PointIntegrator integrator) {
+  return integrator == PointIntegrator::kMerged ? "merged" : "simple";
 }
 
 const char* to_string(PointWeighting weighting) {

@@ -31,6 +31,11 @@ enum class MeshColor { kRgb, kSemantic, kInstance };
 // to one voxel behind the surface, then falling linearly to 0 at -truncation (voxblox's drop-off).
 enum class PointWeighting { kConstant, kLinear };
 
+// How a scan's points reach the map: each point as one ray (vdbfusion, voxblox's simple
+// integrator), or the points that fall into one voxel (and show one segment) as one ray of their
+// mean, weighted by their count (voxblox's merged integrator).
+enum class PointIntegrator { kSimple, kMerged };
+
 struct MapperOptions {
   double voxel_size = 0.05;
   double truncation = 0.0;  // metres; 0 = 3 voxels
@@ -55,6 +60,7 @@ struct MapperOptions {
   bool scores_as_votes = true;   // class votes add the segment score (1 when absent)
   // Point frames: observation weighting, and the fewest points a segment needs to count.
   PointWeighting point_weighting = PointWeighting::kConstant;
+  PointIntegrator point_integrator = PointIntegrator::kSimple;
   int min_segment_points = 10;
 
   double effective_truncation() const { return truncation > 0 ? truncation : 3 * voxel_size; }
@@ -151,5 +157,7 @@ class Mapper {
 MeshColor parse_mesh_color(const std::string& text);  // rgb | semantic | instance
 PointWeighting parse_point_weighting(const std::string& text);  // constant | linear
 const char* to_string(PointWeighting weighting);
+PointIntegrator parse_point_integrator(const std::string& text);  // merged | simple
+const char* to_string(PointIntegrator integrator);
 
 }  // namespace pvdb

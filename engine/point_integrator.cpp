@@ -194,7 +194,8 @@ void add_ray(const PassConstants& c, const Coord& o, const PointRay& r, std::int
   for (;;) {
     const float sdf = static_cast<float>(sdf_q * c.vs);
     if (sdf >= -trunc && (kCarve || sdf <= trunc)) {
-      const float w = kConstant ? 1.0f : point_weight(c.weighting, sdf, trunc, c.epsilon);
+      const float w =
+          (kConstant ? 1.0f : point_weight(c.weighting, sdf, trunc, c.epsilon)) * r.weight;
       if (kConstant || w > 0) {
         sums.w[n] += w;
         sums.wsdf[n] += w * std::min(sdf, trunc);
@@ -260,6 +261,127 @@ float point_weight(PointWeighting weighting, float sdf, float truncation, float 
   return std::max(0.0f, (truncation + sdf) / (truncation - epsilon));
 }
 
+void merge_points(PointFrame& frame, std::vector<std::int32_t>* segments, double voxel_size,
+                  PointMergeScratch& scratch) {
+  const std::size_t n = frame.points.size();
+  if (n < 2) return;
+  // The voxel of each point (centres at integer index coordinates), packed above its index; the
+  // voxels' box from the points' box (rounding is monotone).
+  const double inv_vs = 1 / voxel_size;
+  auto index = [](double x) {  // floor(x + 0.5) without libm
+    const double y = x + 0.5;
+    const int i = static_cast<int>(y);
+    return i - (y < i ? 1 : 0);
+  };
+  auto voxel_of = [&](const Eigen::Vector3d& p) {
+    return Eigen::Vector3i(index(p.x() * inv_vs), index(p.y() * inv_vs), index(p.z() * inv_vs));
+  };
+  using Box = std::pair<Eigen::Vector3d, Eigen::Vector3d>;
+  const Box box = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, n, kChunk), Box{frame.points[0], frame.points[0]},
+      [&](const tbb::blocked_range<std::size_t>& r, Box b) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) {
+          b.first = b.first.cwiseMin(frame.points[i]);
+          b.second = b.second.cwiseMax(frame.points[i]);
+        }
+        return b;
+      },
+      [](const Box& a, const Box& b) {
+        return Box{a.first.cwiseMin(b.first), a.second.cwiseMax(b.second)};
+      });
+  constexpr double kIndexLimit = 1 << 30;  // voxel indices stay far from int's range
+  if (box.first.cwiseAbs().maxCoeff() * inv_vs > kIndexLimit ||
+      box.second.cwiseAbs().maxCoeff() * inv_vs > kIndexLimit)
+    return;
+  const Eigen::Vector3i lo = voxel_of(box.first), hi = voxel_of(box.second);
+  int bits[3];
+  for (int a = 0; a < 3; ++a) bits[a] = bits_for(static_cast<std::uint64_t>(hi[a] - lo[a]) + 1);
+  const int point_bits = bits_for(n), key_bits = bits[0] + bits[1] + bits[2];
+  if (key_bits + point_bits > 64) return;
+  std::vector<std::uint64_t>& keys = scratch.keys;
+  keys.resize(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, kChunk), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      const Eigen::Vector3i v = voxel_of(frame.points[i]) - lo;
+      const auto key =
+          (((static_cast<std::uint64_t>(v.x()) << bits[1]) | v.y()) << bits[2]) | v.z();
+      keys[i] = (key << point_bits) | i;
+    }
+  });
+  radix_sort(keys, scratch.sorted, scratch.histograms, point_bits, key_bits);
+
+  // Groups of one voxel (and one segment), summed in point order, in chunks that start where a
+  // voxel does: fixed by the data, so the result does not depend on the thread count.
+  const std::uint64_t point_mask = (std::uint64_t{1} << point_bits) - 1;
+  const std::size_t chunks = (n + kChunk - 1) / kChunk;
+  auto chunk_start = [&](std::size_t c) {
+    std::size_t k = std::min(n, c * kChunk);
+    while (k > 0 && k < n && (keys[k] >> point_bits) == (keys[k - 1] >> point_bits)) ++k;
+    return k;
+  };
+  // One chunk's voxels in order: add_point(k) for each of a voxel's keys, then end_voxel().
+  auto for_voxels = [&](std::size_t c, auto&& add_point, auto&& end_voxel) {
+    const std::size_t end = chunk_start(c + 1);
+    for (std::size_t k = chunk_start(c); k < end;) {
+      const std::uint64_t voxel = keys[k] >> point_bits;
+      for (; k < end && (keys[k] >> point_bits) == voxel; ++k) add_point(k);
+      end_voxel();
+    }
+  };
+  // Pass 1 counts each chunk's merged points (a voxel's distinct segments), pass 2 writes them.
+  std::vector<std::size_t>& offsets = scratch.offsets;
+  offsets.assign(chunks + 1, 0);
+  tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t c) {
+    std::size_t count = 0;
+    std::vector<std::int32_t> seen;
+    for_voxels(
+        c,
+        [&](std::size_t k) {
+          const std::int32_t s = segments ? (*segments)[keys[k] & point_mask] : -1;
+          if (std::find(seen.begin(), seen.end(), s) == seen.end()) seen.push_back(s);
+        },
+        [&] {
+          count += seen.size();
+          seen.clear();
+        });
+    offsets[c + 1] = count;
+  });
+  for (std::size_t c = 0; c < chunks; ++c) offsets[c + 1] += offsets[c];
+  const std::size_t merged = offsets[chunks];
+  scratch.points.resize(merged);
+  scratch.weights.resize(merged);
+  scratch.segments.resize(merged);
+  tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t c) {
+    std::size_t group = offsets[c], next = offsets[c];  // the voxel's first merged point, the next
+    for_voxels(
+        c,
+        [&](std::size_t k) {
+          // The points come in voxel order, far apart in the scan: fetch them a few keys ahead.
+          if (k + kPrefetch < n)
+            __builtin_prefetch(&frame.points[keys[k + kPrefetch] & point_mask]);
+          const auto i = static_cast<std::size_t>(keys[k] & point_mask);
+          const std::int32_t s = segments ? (*segments)[i] : -1;
+          std::size_t j = group;  // the voxel's few segments, in order of their first point
+          while (j < next && scratch.segments[j] != s) ++j;
+          if (j == next) {
+            scratch.points[j] = Eigen::Vector3d::Zero();
+            scratch.weights[j] = 0.0f;
+            scratch.segments[j] = s;
+            ++next;
+          }
+          scratch.points[j] += frame.points[i];
+          scratch.weights[j] += 1.0f;
+        },
+        [&] {
+          for (; group < next; ++group) scratch.points[group] /= scratch.weights[group];
+        });
+  });
+  // The merged frame takes the scratch's vectors; the scratch keeps the old ones' memory.
+  frame.points.swap(scratch.points);
+  frame.weights.swap(scratch.weights);
+  if (segments) segments->swap(scratch.segments);
+}
+
 void point_band(const PointFrame& frame, const MapGrids& grids,
                 const PointIntegrationOptions& options, PointBand& band) {
   const double vs = grids.settings.voxel_size;
@@ -286,6 +408,7 @@ void point_band(const PointFrame& frame, const MapGrids& grids,
             std::abs(dir[a]) < 1e-12 ? std::numeric_limits<double>::infinity() : 1 / dir[a];
       }
       ray.range = range;
+      ray.weight = frame.weights.empty() ? 1.0f : frame.weights[i];
       const double near = std::max(range - trunc_q, 0.0);
       const Eigen::Vector3d a = origin_q + dir * near, b = origin_q + dir * (range + trunc_q);
       detail::walk_leaf_cells(a, b,

@@ -23,7 +23,26 @@ namespace pvdb {
 struct PointFrame {
   std::vector<Eigen::Vector3d> points;               // world metres, finite, away from the origin
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // sensor origin in world
+  std::vector<float> weights;  // each point's observation weight (a count); empty = 1 each
 };
+
+// Scratch of merge_points: reused from frame to frame.
+struct PointMergeScratch {
+  std::vector<std::uint64_t> keys, sorted;
+  std::vector<std::uint32_t> histograms;
+  std::vector<std::size_t> offsets;  // of each chunk's merged points
+  std::vector<Eigen::Vector3d> points;
+  std::vector<float> weights;
+  std::vector<std::int32_t> segments;
+};
+
+// Voxblox's merged integration: the points of `frame` (weights empty) that fall into one voxel
+// and, when `segments` is given (one per point), show one segment become one point, their mean,
+// of weight their count. The merged points come out in voxel order, each group's segment
+// alongside in `segments`. The same result for any thread count. Leaves a frame whose voxel keys
+// do not fit 64 bits (beyond 10^5 km at 10 cm) as it is.
+void merge_points(PointFrame& frame, std::vector<std::int32_t>* segments, double voxel_size,
+                  PointMergeScratch& scratch);
 
 struct PointIntegrationOptions {
   float max_weight = 10000.0f;
@@ -34,9 +53,10 @@ struct PointIntegrationOptions {
 };
 
 // A point's ray in voxel-index space: unit direction, its componentwise inverse (infinite along
-// an axis the ray does not move on) and the range from the sensor origin.
+// an axis the ray does not move on), the range from the sensor origin and the point's weight.
 struct PointRay {
   double dir[3], inv[3], range;
+  float weight;
 };
 
 // The band leaves of a frame, sorted, each with the points whose rays cross it (ascending), and
@@ -66,7 +86,8 @@ struct PointLabelPass : SegmentLabels {
 
 // Pass 1 over `leaves` (touch_leaves of band.origins, same order): TSDF and weight of every voxel
 // a band ray crosses with sdf >= -truncation (and <= truncation unless carving), updated once with
-// the weighted mean of the frame's observations (summed in point order); with labels, a
+// the weighted mean of the frame's observations (summed in point order; an observation weighs
+// point_weight times the point's weight); with labels, a
 // voxel within the label band takes the segment of the point nearest to the surface there
 // (lowest index on ties) and enters the tallies. Parallel over leaves; deterministic.
 // `recycled` lends its memory to the result's voxel_segment (pass the last frame's, moved).

@@ -75,7 +75,9 @@ void brute_force_frame(DenseMap& map, std::set<Key>& allocated, const PointFrame
           if (segment_meets_voxel(o, s.dir, t0, s.far, Eigen::Vector3d(x, y, z))) visit(x, y, z);
   };
   const float tf = static_cast<float>(trunc), eps = static_cast<float>(vs);
-  for (const Seg& s : segs) {
+  for (std::size_t i = 0; i < segs.size(); ++i) {
+    const Seg& s = segs[i];
+    const float point_w = frame.weights.empty() ? 1.0f : frame.weights[i];
     // The leaves this point's band [near, far] meets; carving reaches further back only in
     // leaves allocated before this frame.
     std::set<Key> own;
@@ -89,7 +91,7 @@ void brute_force_frame(DenseMap& map, std::set<Key>& allocated, const PointFrame
       const double along = (Eigen::Vector3d(x, y, z) - o).dot(s.dir);
       const float sdf = static_cast<float>((s.range - along) * vs);
       if (sdf < -tf || (!carve && sdf > tf)) return;
-      const float w = point_weight(weighting, sdf, tf, eps);
+      const float w = point_weight(weighting, sdf, tf, eps) * point_w;
       if (!(w > 0)) return;
       Voxel& sums = frame_sums[{x, y, z}];
       sums.weight += w;
@@ -150,7 +152,10 @@ TEST_CASE("point band and pass 1 equal a brute force over voxels", "[points][ban
         options.max_weight = 7.0f;  // reached by voxels near the first origin
         for (int f = 0; f < 4; ++f) {
           const Eigen::Vector3d origin(0.31 * f - 0.4, 0.17 * f, -0.05 * f + 0.02);
-          const PointFrame frame = random_frame(rng, origin, 1500, vs);
+          PointFrame frame = random_frame(rng, origin, 1500, vs);
+          if (f % 2 == 1)  // weighted points, as merge_points makes them
+            for (std::size_t i = 0; i < frame.points.size(); ++i)
+              frame.weights.push_back(static_cast<float>(1 + rng() % 5));
           brute_force_frame(expected, allocated, frame, vs, trunc, carve, weighting,
                             options.max_weight);
           PointBand band;
@@ -174,4 +179,86 @@ TEST_CASE("point band and pass 1 equal a brute force over voxels", "[points][ban
       }
     }
   }
+}
+
+TEST_CASE("merge_points makes one point of each voxel and segment, their mean, weighted by count",
+          "[points][merge]") {
+  const double vs = 0.1;
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    // Voxel (10, 0, 0) (x in [0.95, 1.05)) holds three points, two of segment 4 and one of 7;
+    // voxel (-3, 2, 1) two of segment 4; voxel (10, 0, 1) one, void. Hand-computed below.
+    PointFrame frame;
+    frame.points = {{1.00, 0.01, 0.02}, {-0.30, 0.21, 0.12}, {0.96, -0.04, 0.0},
+                    {1.04, 0.00, 0.11}, {1.02, 0.03, -0.04}, {-0.32, 0.17, 0.08}};
+    std::vector<std::int32_t> segments{4, 4, 7, -1, 4, 4};
+    PointMergeScratch scratch;
+    merge_points(frame, &segments, vs, scratch);
+    // Voxel order (x, then y, then z): (-3, 2, 1), (10, 0, 0) as segment 4 then 7, (10, 0, 1).
+    REQUIRE(frame.points.size() == 4);
+    REQUIRE(frame.weights == std::vector<float>{2, 2, 1, 1});
+    REQUIRE(segments == std::vector<std::int32_t>{4, 4, 7, -1});
+    const std::vector<Eigen::Vector3d> expected{
+        {-0.31, 0.19, 0.10}, {1.01, 0.02, -0.01}, {0.96, -0.04, 0.0}, {1.04, 0.0, 0.11}};
+    for (std::size_t i = 0; i < expected.size(); ++i)
+      CHECK((frame.points[i] - expected[i]).norm() < 1e-12);
+    // Without segments the points of one voxel merge whatever they show.
+    PointFrame plain;
+    plain.points = {{1.00, 0.01, 0.02}, {0.96, -0.04, 0.0}, {1.02, 0.03, -0.04}};
+    merge_points(plain, nullptr, vs, scratch);
+    REQUIRE(plain.points.size() == 1);
+    CHECK(plain.weights == std::vector<float>{3});
+    CHECK(
+        (plain.points[0] - Eigen::Vector3d(0.99333333333333333, 0.0, -0.00666666666666667)).norm() <
+        1e-12);
+  }
+}
+
+TEST_CASE(
+    "merge_points: many scattered points keep their sum and count, the same for any thread count",
+    "[points][merge]") {
+  // 20,000 points in a 2 m cube at 10 cm voxels: groups cross the fixed chunks of the merge.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  PointFrame frame;
+  std::vector<std::int32_t> segments;
+  for (int i = 0; i < 20000; ++i) {
+    frame.points.emplace_back(u(rng), u(rng), 0.3 * u(rng));
+    segments.push_back(static_cast<std::int32_t>(rng() % 3) - 1);
+  }
+  std::map<std::tuple<int, int, int, int>, std::pair<Eigen::Vector3d, int>> groups;
+  for (std::size_t i = 0; i < frame.points.size(); ++i) {
+    const Eigen::Vector3d q = frame.points[i] / 0.1;
+    auto& g = groups
+                  .try_emplace({static_cast<int>(std::floor(q.x() + 0.5)),
+                                static_cast<int>(std::floor(q.y() + 0.5)),
+                                static_cast<int>(std::floor(q.z() + 0.5)), segments[i]},
+                               Eigen::Vector3d::Zero(), 0)
+                  .first->second;
+    g.first += frame.points[i];
+    ++g.second;
+  }
+  std::vector<PointFrame> results;
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    PointFrame f = frame;
+    std::vector<std::int32_t> s = segments;
+    PointMergeScratch scratch;
+    merge_points(f, &s, 0.1, scratch);
+    REQUIRE(f.points.size() == groups.size());
+    std::size_t matched = 0;
+    for (std::size_t i = 0; i < f.points.size(); ++i) {
+      const Eigen::Vector3d q = f.points[i] / 0.1;
+      const auto it = groups.find({static_cast<int>(std::floor(q.x() + 0.5)),
+                                   static_cast<int>(std::floor(q.y() + 0.5)),
+                                   static_cast<int>(std::floor(q.z() + 0.5)), s[i]});
+      if (it != groups.end() && it->second.second == f.weights[i] &&
+          (it->second.first / it->second.second - f.points[i]).norm() < 1e-12)
+        ++matched;
+    }
+    CHECK(matched == groups.size());
+    results.push_back(f);
+  }
+  CHECK(results[0].points == results[1].points);
+  CHECK(results[0].weights == results[1].weights);
 }

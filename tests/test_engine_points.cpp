@@ -57,6 +57,32 @@ const Box kRoom{{-4.0, -3.2, -1.5}, {4.3, 3.0, 2.1}, 9, 0};
 
 }  // namespace
 
+// How far a mesh of kRoom lies from its planes: the mean over all vertices, and the worst over
+// the vertices away from the room's edges (where two planes meet, only one plane is near).
+struct PlaneErrors {
+  double mean = 0, worst_flat = 0;
+  std::size_t flat = 0;
+};
+
+PlaneErrors room_plane_errors(const Mesh& mesh) {
+  PlaneErrors e;
+  double sum = 0;
+  for (const auto& v : mesh.vertices) {
+    const Eigen::Vector3d p = v.cast<double>();
+    const double d = distance_to_box_surface(p, kRoom);
+    sum += d;
+    const Eigen::Vector3d lo = p - kRoom.lo, hi = kRoom.hi - p;
+    std::array<double, 6> to_plane{lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z()};
+    std::sort(to_plane.begin(), to_plane.end());
+    if (std::abs(to_plane[1]) > 0.5) {
+      e.worst_flat = std::max(e.worst_flat, d);
+      ++e.flat;
+    }
+  }
+  e.mean = sum / mesh.vertices.size();
+  return e;
+}
+
 TEST_CASE("analytic scan: the room's planes are meshed within 0.2 voxel", "[points][tsdf]") {
   const Eigen::Vector3d origin(0.13, -0.07, 0.21);
   const Scan scan = scan_scene(kRoom, {}, origin, 0.5, 89.5);
@@ -70,27 +96,12 @@ TEST_CASE("analytic scan: the room's planes are meshed within 0.2 voxel", "[poin
   CHECK(stats.band_leaves > 0);
   const Mesh mesh = mapper.mesh();
   REQUIRE(mesh.vertices.size() > 10000);
-  double sum = 0, worst_flat = 0;
-  std::size_t flat = 0;
-  for (const auto& v : mesh.vertices) {
-    const Eigen::Vector3d p = v.cast<double>();
-    const double d = distance_to_box_surface(p, kRoom);
-    sum += d;
-    // Away from the room's edges (where two planes meet) only one plane is near.
-    const Eigen::Vector3d lo = p - kRoom.lo, hi = kRoom.hi - p;
-    std::array<double, 6> to_plane{lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z()};
-    std::sort(to_plane.begin(), to_plane.end());
-    if (std::abs(to_plane[1]) > 0.5) {
-      worst_flat = std::max(worst_flat, d);
-      ++flat;
-    }
-  }
-  const double mean = sum / mesh.vertices.size();
-  INFO("mean " << mean << " m, worst away from edges " << worst_flat << " m over " << flat
+  const PlaneErrors e = room_plane_errors(mesh);
+  INFO("mean " << e.mean << " m, worst away from edges " << e.worst_flat << " m over " << e.flat
                << " vertices");
-  CHECK(mean < 0.2 * o.voxel_size);
-  CHECK(flat > mesh.vertices.size() / 2);
-  CHECK(worst_flat < 0.2 * o.voxel_size);
+  CHECK(e.mean < 0.2 * o.voxel_size);
+  CHECK(e.flat > mesh.vertices.size() / 2);
+  CHECK(e.worst_flat < 0.2 * o.voxel_size);
   // Every wall is there: vertices near each of the six planes.
   for (int a = 0; a < 3; ++a)
     for (double bound : {kRoom.lo[a], kRoom.hi[a]}) {
@@ -106,6 +117,36 @@ TEST_CASE("analytic scan: the room's planes are meshed within 0.2 voxel", "[poin
   CHECK(mapper.integrate(bad).valid_pixels == scan.world.size() - 2);
   bad.sensor_to_world(0, 3) = NAN;
   CHECK_THROWS_AS(mapper.integrate(bad), std::invalid_argument);
+}
+
+TEST_CASE("merged integration: one ray per voxel, the room's planes within 0.4 voxel",
+          "[points][tsdf][merge]") {
+  // The same scan as above, its points merged per voxel: a third of the rays. A merged ray's
+  // sdf is exact along its own direction only, so a voxel beside it takes the error of its
+  // offset (up to half a voxel times the tangent of the incidence): measured 0.026 voxel mean,
+  // 0.32 worst away from the edges, against 0.026 and under 0.2 for a ray per point; the merged
+  // rays reach 2.4 % fewer voxels at the surface's rims, so the mesh has that many fewer vertices.
+  const Eigen::Vector3d origin(0.13, -0.07, 0.21);
+  const Scan scan = scan_scene(kRoom, {}, origin, 0.5, 89.5);
+  MapperOptions o;
+  o.voxel_size = 0.1;
+  o.truncation = 0.3;
+  o.with_color = false;
+  std::vector<Mesh> meshes;
+  for (PointIntegrator integrator : {PointIntegrator::kSimple, PointIntegrator::kMerged}) {
+    o.point_integrator = integrator;
+    Mapper mapper(o);
+    mapper.integrate(input_of(scan, origin, 0.7, 0));
+    meshes.push_back(mapper.mesh());
+  }
+  const PlaneErrors e = room_plane_errors(meshes[1]);
+  INFO("merged: mean " << e.mean << " m, worst away from edges " << e.worst_flat << " m; "
+                       << meshes[1].vertices.size() << " vertices, " << meshes[0].vertices.size()
+                       << " with a ray per point");
+  CHECK(e.mean < 0.05 * o.voxel_size);
+  CHECK(e.worst_flat < 0.4 * o.voxel_size);
+  CHECK(std::abs(static_cast<double>(meshes[1].vertices.size()) / meshes[0].vertices.size() - 1) <
+        0.05);
 }
 
 TEST_CASE("point weighting: constant 1, linear drop-off behind the surface", "[points][tsdf]") {
@@ -244,7 +285,8 @@ TEST_CASE("point frames: the same map and instances with 1 and 2 threads",
   const CategorySet categories = semantic_kitti_categories();
   const Box car{{1.5, -1.0, -1.5}, {3.0, 0.2, -0.2}, 1, 4};
   const auto dir = pvdb::testing::fresh_dir("points_determinism");
-  for (bool carve : {false, true}) {
+  for (int config : {0, 1, 2}) {  // a ray per point, with carving; merged points
+    const bool carve = config == 1;
     std::vector<MapFile> maps;
     std::vector<std::string> tables;
     for (int threads : {1, 2}) {
@@ -254,6 +296,7 @@ TEST_CASE("point frames: the same map and instances with 1 and 2 threads",
       o.with_color = false;
       o.carve = carve;
       o.point_weighting = carve ? PointWeighting::kLinear : PointWeighting::kConstant;
+      if (config == 2) o.point_integrator = PointIntegrator::kMerged;
       Mapper mapper(o);
       for (int f = 0; f < 3; ++f) {
         const Eigen::Vector3d origin(0.2 * f, -0.1 * f, 0.15);
@@ -263,7 +306,8 @@ TEST_CASE("point frames: the same map and instances with 1 and 2 threads",
         in.segmentation = &seg;
         mapper.integrate(in);
       }
-      const fs::path path = dir / ("map" + std::to_string(threads) + (carve ? "c" : "") + ".vdb");
+      const fs::path path =
+          dir / ("map" + std::to_string(threads) + "_" + std::to_string(config) + ".vdb");
       mapper.save(path);
       maps.push_back(load_map(path));
       tables.push_back(mapper.instances_json().dump());
@@ -271,7 +315,7 @@ TEST_CASE("point frames: the same map and instances with 1 and 2 threads",
       CHECK(mapper.observed_voxel_count() == maps.back().grids.weight->activeVoxelCount());
       CHECK(mapper.leaf_count() == maps.back().grids.tsdf->tree().leafCount());
     }
-    INFO("carve " << carve);
+    INFO("config " << config);
     pvdb::testing::require_same_grids(maps[0].grids, maps[1].grids);
     CHECK(tables[0] == tables[1]);
     CHECK(maps[0].grids.tsdf->activeVoxelCount() > 10000);
