@@ -57,6 +57,8 @@ const Box kRoom{{-4.0, -3.2, -1.5}, {4.3, 3.0, 2.1}, 9, 0};
 
 }  // namespace
 
+namespace {
+
 // How far a mesh of kRoom lies from its planes: the mean over all vertices, and the worst over
 // the vertices away from the room's edges (where two planes meet, only one plane is near).
 struct PlaneErrors {
@@ -83,13 +85,22 @@ PlaneErrors room_plane_errors(const Mesh& mesh) {
   return e;
 }
 
-TEST_CASE("analytic scan: the room's planes are meshed within 0.2 voxel", "[points][tsdf]") {
-  const Eigen::Vector3d origin(0.13, -0.07, 0.21);
-  const Scan scan = scan_scene(kRoom, {}, origin, 0.5, 89.5);
+// vdbfusion's KITTI settings (10 cm voxels, 0.3 m truncation), no colour; the room scan's origin.
+MapperOptions kitti_options() {
   MapperOptions o;
   o.voxel_size = 0.1;
   o.truncation = 0.3;
   o.with_color = false;
+  return o;
+}
+const Eigen::Vector3d kRoomScanOrigin(0.13, -0.07, 0.21);
+
+}  // namespace
+
+TEST_CASE("analytic scan: the room's planes are meshed within 0.2 voxel", "[points][tsdf]") {
+  const Eigen::Vector3d origin = kRoomScanOrigin;
+  const Scan scan = scan_scene(kRoom, {}, origin, 0.5, 89.5);
+  const MapperOptions o = kitti_options();
   Mapper mapper(o);
   const FrameStats stats = mapper.integrate(input_of(scan, origin, 0.7, 0));
   CHECK(stats.valid_pixels == scan.world.size());
@@ -126,12 +137,9 @@ TEST_CASE("merged integration: one ray per voxel, the room's planes within 0.4 v
   // offset (up to half a voxel times the tangent of the incidence): measured 0.026 voxel mean,
   // 0.32 worst away from the edges, against 0.026 and under 0.2 for a ray per point; the merged
   // rays reach 2.4 % fewer voxels at the surface's rims, so the mesh has that many fewer vertices.
-  const Eigen::Vector3d origin(0.13, -0.07, 0.21);
+  const Eigen::Vector3d origin = kRoomScanOrigin;
   const Scan scan = scan_scene(kRoom, {}, origin, 0.5, 89.5);
-  MapperOptions o;
-  o.voxel_size = 0.1;
-  o.truncation = 0.3;
-  o.with_color = false;
+  MapperOptions o = kitti_options();
   std::vector<Mesh> meshes;
   for (PointIntegrator integrator : {PointIntegrator::kSimple, PointIntegrator::kMerged}) {
     o.point_integrator = integrator;
@@ -187,10 +195,7 @@ TEST_CASE("labelled points of two objects give two instances of the right classe
   const Box car{{1.5, -1.0, -1.5}, {3.0, 0.2, -0.2}, 1, 0};
   const Box person{{-2.4, 1.0, -1.5}, {-1.9, 1.5, 0.3}, 6, 0};
   std::vector<Box> objects{car, person};
-  MapperOptions o;
-  o.voxel_size = 0.1;
-  o.truncation = 0.3;
-  o.with_color = false;
+  const MapperOptions o = kitti_options();
   Mapper mapper(o);
   const Eigen::Vector3d origins[3] = {{0.1, -0.1, 0.2}, {0.5, 0.6, 0.1}, {-0.4, -0.5, 0.3}};
   // Random per-scan instance ids, as a network's output has them.
@@ -331,11 +336,7 @@ TEST_CASE("real KITTI scan: mesh within vdbfusion's distance of the points", "[p
   const PointSequence seq = PointSequence::open(dir);  // KITTI range 2-70 m
   const PointFrameData f = seq.load(0, false);
   // vdbfusion's KITTI settings: 10 cm voxels, 0.3 m truncation, no carving, constant weight.
-  MapperOptions o;
-  o.voxel_size = 0.1;
-  o.truncation = 0.3;
-  o.with_color = false;
-  Mapper mapper(o);
+  Mapper mapper(kitti_options());
   PointFrameInput in;
   in.points = f.points;
   in.sensor_to_world = f.pose.camera_to_world;
