@@ -737,6 +737,35 @@ std::int64_t relabel_instance(MapGrids& grids, std::int32_t from, std::int32_t i
   return relabelled;
 }
 
+namespace {
+
+// Over `leaves` of `tree`, in parallel: for every voxel whose id `selected(id)` accepts,
+// add(tally, id, other) for each of its face neighbours' ids. One Tally per task (integer sums,
+// so the caller's combination is the same for any split).
+template <typename Tally, typename Selected, typename Add>
+tbb::enumerable_thread_specific<Tally> tally_face_contacts(
+    const openvdb::Int32Tree& tree,
+    const std::vector<const openvdb::Int32Tree::LeafNodeType*>& leaves, Selected&& selected,
+    Add&& add) {
+  tbb::enumerable_thread_specific<Tally> local;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
+    Tally& tally = local.local();
+    openvdb::tree::ValueAccessor<const openvdb::Int32Tree> accessor(tree);
+    for (std::size_t li = range.begin(); li != range.end(); ++li) {
+      const auto& leaf = *leaves[li];
+      const std::int32_t* ids = leaf.buffer().data();
+      for (int n = 0; n < kLeafVoxels; ++n) {
+        if (!selected(ids[n])) continue;
+        for_each_face_neighbour(accessor, leaf.offsetToGlobalCoord(n),
+                                [&](std::int32_t other) { add(tally, ids[n], other); });
+      }
+    }
+  });
+  return local;
+}
+
+}  // namespace
+
 std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(
     const MapGrids& grids, const std::vector<char>& of) {
   using Contacts = std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t>;
@@ -744,22 +773,10 @@ std::map<std::pair<std::int32_t, std::int32_t>, std::int64_t> instance_contacts(
     return id > 0 && static_cast<std::size_t>(id) < of.size() && of[id];
   };
   const openvdb::Int32Tree& tree = grids.instance->tree();
-  const auto leaves = all_leaves(tree);
-  tbb::enumerable_thread_specific<Contacts> local;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
-    Contacts& contacts = local.local();
-    openvdb::tree::ValueAccessor<const openvdb::Int32Tree> accessor(tree);
-    for (std::size_t li = range.begin(); li != range.end(); ++li) {
-      const auto& leaf = *leaves[li];
-      const std::int32_t* ids = leaf.buffer().data();
-      for (int n = 0; n < kLeafVoxels; ++n) {
-        if (!flagged(ids[n])) continue;
-        for_each_face_neighbour(accessor, leaf.offsetToGlobalCoord(n), [&](std::int32_t other) {
-          if (other > 0 && other != ids[n]) ++contacts[{ids[n], other}];
-        });
-      }
-    }
-  });
+  const auto local = tally_face_contacts<Contacts>(
+      tree, all_leaves(tree), flagged, [](Contacts& contacts, std::int32_t id, std::int32_t other) {
+        if (other > 0 && other != id) ++contacts[{id, other}];
+      });
   Contacts all;  // integer sums: independent of the split
   for (const Contacts& c : local)
     for (const auto& [pair, count] : c) all[pair] += count;
@@ -771,25 +788,13 @@ InstanceContact instance_contact(const MapGrids& grids, std::int32_t of, std::in
   InstanceContact total;
   if (origins.empty() || of <= 0) return total;
   const openvdb::Int32Tree& tree = grids.instance->tree();
-  const auto leaves = leaves_in_box(tree, origins);
-  // Integer sums per task: the same counts for any split.
-  tbb::enumerable_thread_specific<InstanceContact> local;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
-    InstanceContact& counts = local.local();
-    openvdb::tree::ValueAccessor<const openvdb::Int32Tree> accessor(tree);
-    for (std::size_t li = range.begin(); li != range.end(); ++li) {
-      const auto& leaf = *leaves[li];
-      const std::int32_t* ids = leaf.buffer().data();
-      for (int n = 0; n < kLeafVoxels; ++n) {
-        if (ids[n] != of) continue;
-        for_each_face_neighbour(accessor, leaf.offsetToGlobalCoord(n), [&](std::int32_t other) {
-          if (other <= 0 || other == of) return;
-          ++counts.with_any;
-          if (other == with) ++counts.with;
-        });
-      }
-    }
-  });
+  const auto local = tally_face_contacts<InstanceContact>(
+      tree, leaves_in_box(tree, origins), [of](std::int32_t id) { return id == of; },
+      [of, with](InstanceContact& counts, std::int32_t, std::int32_t other) {
+        if (other <= 0 || other == of) return;
+        ++counts.with_any;
+        if (other == with) ++counts.with;
+      });
   for (const InstanceContact& c : local) {
     total.with += c.with;
     total.with_any += c.with_any;

@@ -94,23 +94,28 @@ struct CellPacking {
   }
 };
 
-// The packing for every cell within reach of the frame: the sensor, and each point + truncation.
-CellPacking packing_of(const PointFrame& frame, double vs, double trunc_q) {
-  using Box = std::pair<Eigen::Vector3d, Eigen::Vector3d>;
-  const Eigen::Vector3d o = frame.origin / vs;
-  const Box box = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, frame.points.size(), kChunk), Box{o, o},
+// The box (min, max corners) of `points` and `seed`, in their units.
+using Box = std::pair<Eigen::Vector3d, Eigen::Vector3d>;
+Box bounding_box(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& seed) {
+  return tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, points.size(), kChunk), Box{seed, seed},
       [&](const tbb::blocked_range<std::size_t>& r, Box b) {
         for (std::size_t i = r.begin(); i != r.end(); ++i) {
-          const Eigen::Vector3d q = frame.points[i] / vs;
-          b.first = b.first.cwiseMin(q);
-          b.second = b.second.cwiseMax(q);
+          b.first = b.first.cwiseMin(points[i]);
+          b.second = b.second.cwiseMax(points[i]);
         }
         return b;
       },
       [](const Box& a, const Box& b) {
         return Box{a.first.cwiseMin(b.first), a.second.cwiseMax(b.second)};
       });
+}
+
+// The packing for every cell within reach of the frame: the sensor, and each point + truncation.
+CellPacking packing_of(const PointFrame& frame, double vs, double trunc_q) {
+  // Division by vs > 0 is monotone, so the box in voxel units is the metric box divided.
+  const Box metres = bounding_box(frame.points, frame.origin);
+  const Box box{metres.first / vs, metres.second / vs};
   const Eigen::Vector3d margin = Eigen::Vector3d::Constant(trunc_q + 1);
   const Coord lo = detail::leaf_of(box.first - margin), hi = detail::leaf_of(box.second + margin);
   CellPacking p;
@@ -276,19 +281,7 @@ void merge_points(PointFrame& frame, std::vector<std::int32_t>* segments, double
   auto voxel_of = [&](const Eigen::Vector3d& p) {
     return Eigen::Vector3i(index(p.x() * inv_vs), index(p.y() * inv_vs), index(p.z() * inv_vs));
   };
-  using Box = std::pair<Eigen::Vector3d, Eigen::Vector3d>;
-  const Box box = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, n, kChunk), Box{frame.points[0], frame.points[0]},
-      [&](const tbb::blocked_range<std::size_t>& r, Box b) {
-        for (std::size_t i = r.begin(); i != r.end(); ++i) {
-          b.first = b.first.cwiseMin(frame.points[i]);
-          b.second = b.second.cwiseMax(frame.points[i]);
-        }
-        return b;
-      },
-      [](const Box& a, const Box& b) {
-        return Box{a.first.cwiseMin(b.first), a.second.cwiseMax(b.second)};
-      });
+  const Box box = bounding_box(frame.points, frame.points[0]);
   constexpr double kIndexLimit = 1 << 30;  // voxel indices stay far from int's range
   if (box.first.cwiseAbs().maxCoeff() * inv_vs > kIndexLimit ||
       box.second.cwiseAbs().maxCoeff() * inv_vs > kIndexLimit)
