@@ -20,6 +20,7 @@
 #include <optional>
 
 #include "apps/commands.h"
+#include "apps/huge_pages.h"
 #include "apps/options.h"
 #include "engine/mapper.h"
 #include "io/atomic_file.h"
@@ -607,6 +608,7 @@ void run(const ReconstructArgs& a) {
         {"frame_step", a.frame_step},
         {"threads", a.threads},
         {"preloaded", a.preload},
+        {"allocator", allocator_json()},
         {"frames",
          {{"in_sequence", input.size()},
           {"selected", indices.size()},

@@ -3,10 +3,19 @@
 
 #include <exception>
 #include <iostream>
+#include <string>
 
 #include "apps/commands.h"
+#include "apps/huge_pages.h"
 
 int main(int argc, char** argv) {
+  // Whole runs, farm-bench medians of 6 alternated pairs: a floor tour (300 frames, 5 cm,
+  // panoptic) 0.96x the wall time, a LiDAR street (100 scans, 10 cm) 0.94x; peak RSS +2-3 %.
+  // Only the commands that hold maps, images or meshes: the re-execution doubles the 70 ms start.
+  const std::string command = argc > 1 ? argv[1] : "";
+  if (command == "reconstruct" || command == "simulate" || command == "evaluate" ||
+      command == "mesh" || command == "render")
+    pvdb::apps::reexec_with_huge_page_malloc(argv);
   // Per-frame buffers of 0.1-30 MB (decoded images, band and label scratch) come from the heap and
   // are reused, instead of glibc's default of mmap and munmap per buffer above its adaptive
   // threshold, whose fresh pages fault on first touch every frame: 7-Scenes, 300 frames at 2 cm,

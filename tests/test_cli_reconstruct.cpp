@@ -598,3 +598,34 @@ TEST_CASE("number options out of range name the option in one short line") {
     CHECK(r.err == message + help);
   }
 }
+
+TEST_CASE(
+    "reconstruct runs on glibc's huge-page malloc unless told not to, with the same outputs") {
+  // Each run starts from a known GLIBC_TUNABLES, whatever the environment of the test.
+  auto run = [](const std::string& name, const std::string& env) {
+    const fs::path out = fresh_dir(name);
+    Run r{out,
+          run_command("env -u GLIBC_TUNABLES -u PANOPTICVDB_HUGE_PAGES " + env + " '" + PVDB_CLI +
+                          "' reconstruct --sequence " + q(room()) + " --out " + q(out),
+                      out / "log")};
+    REQUIRE(r.result.exit_code == 0);
+    return std::make_pair(r, read_json(out / "report.json")["allocator"]);
+  };
+  const auto [on, on_report] = run("cli_out_huge", "");
+  CHECK(on_report["huge_pages"] == true);
+  CHECK(on_report["glibc_tunables"] == "glibc.malloc.hugetlb=1");
+  const auto [off, off_report] = run("cli_out_huge_off", "PANOPTICVDB_HUGE_PAGES=0");
+  CHECK(off_report["huge_pages"] == false);
+  CHECK(off_report["glibc_tunables"] == "");
+  check_same_outputs(on, off);
+  // The user's own tunables are kept, and their choice of this one wins.
+  const auto [kept, kept_report] =
+      run("cli_out_huge_kept", "GLIBC_TUNABLES=glibc.malloc.tcache_count=0");
+  CHECK(kept_report["huge_pages"] == true);
+  CHECK(kept_report["glibc_tunables"] == "glibc.malloc.tcache_count=0:glibc.malloc.hugetlb=1");
+  const auto [chosen, chosen_report] =
+      run("cli_out_huge_user", "GLIBC_TUNABLES=glibc.malloc.hugetlb=0");
+  CHECK(chosen_report["huge_pages"] == false);
+  CHECK(chosen_report["glibc_tunables"] == "glibc.malloc.hugetlb=0");
+  check_same_outputs(on, chosen);
+}
