@@ -186,13 +186,21 @@ cv::Mat read_depth(const std::string& path, double units_per_metre, int expected
 }
 
 cv::Mat depth_to_metres(const cv::Mat& raw, double units_per_metre) {
+  // Every 16-bit value's metres, as the division gives them, in a table built once per scale and
+  // thread (65,536 divisions): a frame then costs a load a pixel instead of a division.
+  thread_local std::vector<float> table;
+  thread_local double table_units = 0;
+  if (table.empty() || !(table_units == units_per_metre)) {
+    table.resize(65536);
+    for (int d = 0; d < 65536; ++d)
+      table[d] = (d == 0 || d == 65535) ? 0.0f : static_cast<float>(d / units_per_metre);
+    table_units = units_per_metre;
+  }
   cv::Mat metres(raw.rows, raw.cols, CV_32F);
   for (int v = 0; v < raw.rows; ++v) {
     const std::uint16_t* in = raw.ptr<std::uint16_t>(v);
     float* out = metres.ptr<float>(v);
-    for (int u = 0; u < raw.cols; ++u) {
-      out[u] = (in[u] == 0 || in[u] == 65535) ? 0.0f : static_cast<float>(in[u] / units_per_metre);
-    }
+    for (int u = 0; u < raw.cols; ++u) out[u] = table[in[u]];
   }
   return metres;
 }

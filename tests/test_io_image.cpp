@@ -102,6 +102,29 @@ TEST_CASE("PNG and JPEG decode to OpenCV's pixels", "[io][image]") {
   }
 }
 
+TEST_CASE("depth_to_metres gives every 16-bit value's quotient, whatever scale came before",
+          "[io][image]") {
+  // All 65,536 values in one image, converted at scales in turn (the conversion keeps a table per
+  // scale and thread): each pixel must be the value divided by the scale, 0 and 65535 give 0.
+  cv::Mat raw(256, 256, CV_16U);
+  for (int d = 0; d < 65536; ++d)
+    raw.at<std::uint16_t>(d / 256, d % 256) = static_cast<std::uint16_t>(d);
+  for (const double scale : {1000.0, 5000.0, 4000.5, 1000.0}) {
+    const cv::Mat metres = depth_to_metres(raw, scale);
+    REQUIRE(metres.type() == CV_32F);
+    int wrong = 0;
+    for (int d = 0; d < 65536; ++d) {
+      const float expected = d == 0 || d == 65535 ? 0.0f : static_cast<float>(d / scale);
+      wrong += metres.at<float>(d / 256, d % 256) != expected;
+    }
+    CHECK(wrong == 0);
+  }
+  // Another thread builds its own table and agrees.
+  cv::Mat other;
+  std::thread([&] { other = depth_to_metres(raw, 5000.0); }).join();
+  CHECK(cv::countNonZero(other != depth_to_metres(raw, 5000.0)) == 0);
+}
+
 TEST_CASE("PNG and JPEG encoders write what OpenCV reads back", "[io][image][encode]") {
   const fs::path dir = fresh_dir("image_encode");
   auto write = [&](const std::string& name, const std::vector<unsigned char>& bytes) {
