@@ -148,6 +148,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--merge-min-together", o.merge.min_together},
           {"--merge-apart-ratio", o.merge.apart_ratio},
           {"--merge-min-contact", o.merge.min_contact_share},
+          {"--merge-unexcluded", o.merge.contact_unless_unexcluded},
           {"--absorb-fragments", o.absorb_fragments},
           {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
           {"--lap-union", association::lap_union_name(as.lap)},

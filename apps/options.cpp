@@ -82,6 +82,11 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "merging: share of the smaller instance's face contacts with other instances "
                  "that must be with the larger one (0 = off)")
       ->capture_default_str();
+  cmd.add_option("--merge-unexcluded", base.merge.contact_unless_unexcluded,
+                 "merging: a pair of one class never matched apart, never with one carried by a "
+                 "detection while the other was in view outside it, and mostly covered by "
+                 "detections carrying one of them, needs no contact share")
+      ->capture_default_str();
   cmd.add_option("--absorb-fragments", base.absorb_fragments,
                  "lap: after the last frame, merge each instance at most --fragment-frames later "
                  "frames matched into the instance of its class it touches most")

@@ -103,6 +103,16 @@ void check(const Contingency& table) {
   const bool full_moments = table.detection_moments.size() == static_cast<std::size_t>(rows) &&
                             table.target_moments.size() == cols;
   if (!no_moments && !full_moments) fail("moment vectors are not of sizes D and T");
+  if (table.untouched_size.size() != table.untouched.size())
+    fail("untouched instances and their sizes differ in number");
+  for (std::size_t u = 0; u < table.untouched.size(); ++u) {
+    if (table.untouched[u] == 0) fail("untouched id 0 (0 means no instance)");
+    if (u > 0 && table.untouched[u - 1] >= table.untouched[u])
+      fail("untouched ids not sorted and distinct");
+    if (std::binary_search(table.targets.begin(), table.targets.end(), table.untouched[u]))
+      fail("an untouched id is also a target");
+    if (table.untouched_size[u] < 0) fail("negative untouched size");
+  }
 }
 
 }  // namespace pvdb::association

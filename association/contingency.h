@@ -37,6 +37,10 @@ struct Contingency {
   std::vector<std::int64_t> joint_weight, detection_mapped_weight, target_labelled_weight;
   // Filled only for the Bhattacharyya likelihood: moments of each detection's and target's voxels.
   std::vector<Moments> detection_moments, target_moments;
+  // Optional (empty = not measured), for merge evidence: the thing instances in view that share
+  // no voxel with any detection (sorted, none of them a target) and their visible voxels.
+  std::vector<std::int32_t> untouched;
+  std::vector<std::int64_t> untouched_size;
 
   std::int64_t at(int d, int t) const {
     return joint[static_cast<std::size_t>(d) * targets.size() + t];
@@ -61,7 +65,8 @@ const std::vector<std::int64_t>& union_target_sizes(const Contingency& table, bo
 // moment vectors are either empty or of sizes D and T, and N'_d, M'_t are either both empty or of
 // sizes D and T with C[d,t] <= N'_d <= N_d and C[d,t] <= M'_t <= M_t, and the weight tallies are
 // either all empty or (with N'_d, M'_t) of sizes D x T, D and T, each at least the voxels it sums
-// and joint_weight[d,t] at most detection_mapped_weight[d] and target_labelled_weight[t].
+// and joint_weight[d,t] at most detection_mapped_weight[d] and target_labelled_weight[t], and the
+// untouched instances are sorted, distinct, non-zero, not targets, with one non-negative size each.
 void check(const Contingency& table);
 
 }  // namespace pvdb::association

@@ -42,22 +42,50 @@ PairEvidence pair_evidence(const Contingency& table,
     if (inside.size() < 2) continue;
     const double together = static_cast<double>(joint) / static_cast<double>(n[d] + sizes - joint);
     if (together < best + options.union_margin) continue;
+    const std::int32_t carried = instance_for_detection[d];
     for (std::size_t i = 0; i < inside.size(); ++i)
-      for (std::size_t j = i + 1; j < inside.size(); ++j)
-        evidence.together.push_back(ordered(table.targets[inside[i]], table.targets[inside[j]]));
+      for (std::size_t j = i + 1; j < inside.size(); ++j) {
+        const std::int32_t a = table.targets[inside[i]], b = table.targets[inside[j]];
+        evidence.together.push_back(ordered(a, b));
+        if (carried == a || carried == b) evidence.together_carried.push_back(ordered(a, b));
+      }
   }
-  std::vector<std::int32_t> matched;
-  for (int t = 0; t < cols; ++t) {
-    // Each detection carries one id, so two distinct matched targets are two detections.
-    if (std::find(instance_for_detection.begin(), instance_for_detection.end(), table.targets[t]) !=
-        instance_for_detection.end())
-      matched.push_back(table.targets[t]);
+  // Each detection carries one id, so two distinct carried ids are two detections. Matched: the
+  // carried targets; born: ids created this frame (not targets).
+  std::vector<std::int32_t> matched, born;
+  for (std::int32_t id : instance_for_detection)
+    if (id != 0)
+      (std::binary_search(table.targets.begin(), table.targets.end(), id) ? matched : born)
+          .push_back(id);
+  for (std::vector<std::int32_t>* ids : {&matched, &born}) {
+    std::sort(ids->begin(), ids->end());
+    ids->erase(std::unique(ids->begin(), ids->end()), ids->end());
   }
   for (std::size_t i = 0; i < matched.size(); ++i)
     for (std::size_t j = i + 1; j < matched.size(); ++j)
       evidence.apart.push_back(ordered(matched[i], matched[j]));
+  for (int d = 0; d < rows; ++d) {
+    const std::int32_t a = instance_for_detection[d];
+    if (a == 0) continue;
+    for (int t = 0; t < cols; ++t) {
+      const std::int32_t b = table.targets[t];
+      if (b == a || std::binary_search(matched.begin(), matched.end(), b)) continue;
+      if (table.target_size[t] >= options.min_voxels &&
+          table.at(d, t) < options.coverage * table.target_size[t])
+        evidence.excluded.push_back(ordered(a, b));
+    }
+    for (std::size_t u = 0; u < table.untouched.size(); ++u)
+      if (table.untouched_size[u] >= options.min_voxels)
+        evidence.excluded.push_back(ordered(a, table.untouched[u]));
+    // An id born this frame was another detection's: in view, outside this one. (Not apart: a
+    // birth beside a match is as often a 2D split of one object, which later merges mend.)
+    for (std::int32_t b : born)
+      if (b != a) evidence.excluded.push_back(ordered(a, b));
+  }
   sort_unique(evidence.together);
+  sort_unique(evidence.together_carried);
   sort_unique(evidence.apart);
+  sort_unique(evidence.excluded);
   return evidence;
 }
 

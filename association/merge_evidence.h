@@ -32,6 +32,12 @@ struct MergeOptions {
   // long boundary; two objects side by side (two chairs, a lamp on a table) touch in a few
   // places and mostly border the floor, walls and other things. The engine measures it.
   double min_contact_share = 0.25;
+  // ... unless the pair's votes name one class, no frame saw them apart or excluded one while
+  // the other was carried, and at least half the detections covering both carried one of them:
+  // the two sides of one object, seen from opposite views, share no face, and nothing says they
+  // are two (two chairs each seen alone beside the other are excluded; two stale pieces covered
+  // by the detections of a third id belong to that one, which the contact rule finds).
+  bool contact_unless_unexcluded = true;
 };
 
 using IdPair = std::pair<std::int32_t, std::int32_t>;  // first < second
@@ -40,11 +46,20 @@ struct PairEvidence {
   // Pairs of targets that one detection covers (each mostly inside it), and whose union explains
   // the detection better than either part by union_margin in IoU' (sorted, distinct).
   std::vector<IdPair> together;
+  // Those of them whose covering detection carries one of the two (sorted, distinct).
+  std::vector<IdPair> together_carried;
   // Pairs of targets matched to two different detections of this frame (sorted, distinct).
   std::vector<IdPair> apart;
+  // Pairs (a, b) with a carried by a detection while b, a target carried by none, was in view
+  // with at least min_voxels visible voxels (the untouched instances too) of which less than
+  // `coverage` lay inside that detection, or b was born this frame from another detection: the
+  // segmenter saw a and left b out (sorted, distinct).
+  std::vector<IdPair> excluded;
 };
 
-// O(D * T + matched^2). instance_for_detection: the association's id per detection (0 = new).
+// O(D * T + matched^2 + D * (T + untouched + born)). instance_for_detection: the id each
+// detection carries this frame, a matched target or one born for it (0 = none: nothing of it was
+// in view).
 // The IoUs use N'_d, M'_t when measured, else N_d, M_t. Throws std::invalid_argument when
 // check(table) fails or instance_for_detection is not of size D.
 PairEvidence pair_evidence(const Contingency& table,

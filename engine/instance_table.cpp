@@ -48,12 +48,16 @@ void InstanceTable::set_voxel_counts(const std::vector<std::int64_t>& counts) {
     r.voxels = static_cast<std::size_t>(r.id) < counts.size() ? counts[r.id] : 0;
 }
 
-void InstanceTable::count_together(std::int32_t a, std::int32_t b) {
-  ++pairs_[{a, b}].together;
+void InstanceTable::count_together(std::int32_t a, std::int32_t b, bool carried) {
+  PairCounts& counts = pairs_[{a, b}];
+  ++counts.together;
+  if (carried) ++counts.together_carried;
   together_.insert({a, b});
 }
 
 void InstanceTable::count_apart(std::int32_t a, std::int32_t b) { ++pairs_[{a, b}].apart; }
+
+void InstanceTable::count_excluded(std::int32_t a, std::int32_t b) { ++pairs_[{a, b}].excluded; }
 
 void InstanceTable::merge(std::int32_t from, std::int32_t into) {
   InstanceRecord& f = records_.at(from - 1);
@@ -89,6 +93,8 @@ void InstanceTable::merge(std::int32_t from, std::int32_t into) {
     PairCounts& c = pairs_[p];
     c.together = std::max(c.together, counts.together);
     c.apart = std::max(c.apart, counts.apart);
+    c.excluded = std::max(c.excluded, counts.excluded);
+    c.together_carried = std::max(c.together_carried, counts.together_carried);
     if (c.together > 0) together_.insert(p);
   }
 }
@@ -138,7 +144,8 @@ nlohmann::json InstanceTable::to_json(double threshold, bool owners_only) const 
   }
   nlohmann::json pairs = nlohmann::json::array();
   for (const auto& [pair, counts] : pairs_)
-    pairs.push_back({pair.first, pair.second, counts.together, counts.apart});
+    pairs.push_back({pair.first, pair.second, counts.together, counts.apart, counts.excluded,
+                     counts.together_carried});
   return {{"class_threshold", threshold}, {"instances", list}, {"pairs", pairs}};
 }
 
@@ -171,7 +178,10 @@ InstanceTable InstanceTable::from_json(const nlohmann::json& j, const std::strin
       const auto a = p.at(0).get<std::int32_t>(), b = p.at(1).get<std::int32_t>();
       if (!(a > 0 && a < b && b <= static_cast<std::int32_t>(table.records_.size())))
         throw InputError(source, "malformed instance table: pair of ids out of range");
-      table.pairs_[{a, b}] = {p.at(2).get<int>(), p.at(3).get<int>()};
+      // Tables written before exclusions were counted hold four entries.
+      table.pairs_[{a, b}] = {p.at(2).get<int>(), p.at(3).get<int>(),
+                              p.size() > 4 ? p.at(4).get<int>() : 0,
+                              p.size() > 5 ? p.at(5).get<int>() : 0};
       if (p.at(2).get<int>() > 0) table.together_.insert({a, b});
     }
   } catch (const nlohmann::json::exception& e) {

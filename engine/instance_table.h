@@ -21,9 +21,11 @@ struct InstanceRecord {
   int whole_frames = 0, parted_frames = 0;  // frames matched whole / with a part (gated LAP)
 };
 
-// Per pair of thing ids: frames where one detection covered both, and where two held them.
+// Per pair of thing ids: frames where one detection covered both, where two held them, where
+// one was carried by a detection while the other was in view outside it, and where the detection
+// covering both carried one of them.
 struct PairCounts {
-  int together = 0, apart = 0;
+  int together = 0, apart = 0, excluded = 0, together_carried = 0;
 };
 
 class InstanceTable {
@@ -42,8 +44,10 @@ class InstanceTable {
   void set_voxel_counts(const std::vector<std::int64_t>& counts);
 
   // Merge evidence between thing ids (first < second), kept across frames and checkpoints.
-  void count_together(std::int32_t a, std::int32_t b);
+  // A frame whose detection covered a and b (and carried one of them when `carried`).
+  void count_together(std::int32_t a, std::int32_t b, bool carried);
   void count_apart(std::int32_t a, std::int32_t b);
+  void count_excluded(std::int32_t a, std::int32_t b);
   const std::map<std::pair<std::int32_t, std::int32_t>, PairCounts>& pair_counts() const {
     return pairs_;
   }

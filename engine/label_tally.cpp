@@ -1,6 +1,7 @@
 #include "engine/label_tally.h"
 
 #include <algorithm>
+#include <map>
 
 namespace pvdb {
 
@@ -55,6 +56,8 @@ association::Contingency LabelTallies::merge(double voxel_size) {
   c.joint_weight.assign(c.joint.size(), 0);
   c.target_labelled_weight.assign(num_targets, 0);
   if (labels_.moments) c.target_moments.assign(num_targets, {});
+  // Visible thing instances that are not columns, by id (for merge evidence).
+  std::map<std::int32_t, std::int64_t> untouched_size;
   for (const Tally& t : tallies_) {
     for (int d = 0; d < num_det; ++d) {
       c.detection_size[d] += t.detection_size[d];
@@ -65,7 +68,10 @@ association::Contingency LabelTallies::merge(double voxel_size) {
       for (int d = 0; d < num_det; ++d) c.detection_moments[d].merge(t.detection_moments[d]);
     for (std::size_t s = 0; s < t.instance_of_slot.size(); ++s) {
       const std::int32_t col = column[t.instance_of_slot[s]];
-      if (col < 0) continue;
+      if (col < 0) {
+        untouched_size[t.instance_of_slot[s]] += t.target[s];
+        continue;
+      }
       const std::int64_t* row = t.joint.data() + s * num_det;
       const std::int64_t* weight_row = t.joint_weight.data() + s * num_det;
       for (int d = 0; d < num_det; ++d) {
@@ -77,6 +83,10 @@ association::Contingency LabelTallies::merge(double voxel_size) {
       c.target_labelled[col] += t.target_labelled[s];
       if (labels_.moments) c.target_moments[col].merge(t.target_moments[s]);
     }
+  }
+  for (const auto& [id, size] : untouched_size) {
+    c.untouched.push_back(id);
+    c.untouched_size.push_back(size);
   }
   if (labels_.moments) {
     // Voxel index -> metres.

@@ -78,6 +78,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"merge_min_together", merge.min_together},
           {"merge_apart_ratio", merge.apart_ratio},
           {"merge_min_contact", merge.min_contact_share},
+          {"merge_unexcluded", merge.contact_unless_unexcluded},
           {"absorb_fragments", absorb_fragments},
           {"fragment_frames", fragment_frames},
           {"vote_weight", tsdf_vote_weight ? "tsdf" : "one"},
@@ -154,13 +155,20 @@ namespace {
 // id into the lower), and the summed votes decide the class. The parts' classes are not
 // compared: the class term of the LAP steers a mislabelled detection to the part that holds
 // its wrong class, so the two parts of one object often vote apart (a car seen as a truck).
+// A pair of one class that nothing ever set apart (MergeOptions::contact_unless_unexcluded)
+// merges without the contact share. `carried`: the id of each detection, born ones included.
 // Returns the number of merges.
 int merge_covered_instances(Mapper::Impl& m, const association::Contingency& table,
-                            const std::vector<std::int32_t>& matched, int frame) {
+                            const std::vector<std::int32_t>& carried, int frame) {
   const association::MergeOptions& options = m.options.merge;
-  const association::PairEvidence evidence = association::pair_evidence(table, matched, options);
-  for (const auto& [a, b] : evidence.together) m.instances.count_together(a, b);
+  const association::PairEvidence evidence = association::pair_evidence(table, carried, options);
+  for (const auto& pair : evidence.together)
+    m.instances.count_together(pair.first, pair.second,
+                               std::binary_search(evidence.together_carried.begin(),
+                                                  evidence.together_carried.end(), pair));
   for (const auto& [a, b] : evidence.apart) m.instances.count_apart(a, b);
+  // Whatever the classes now: they may agree later, when the exemption below asks.
+  for (const auto& [a, b] : evidence.excluded) m.instances.count_excluded(a, b);
   auto candidate = [frame](const InstanceRecord* r) {
     return association::MergeCandidate{r->whole_frames + r->parted_frames, frame - r->first_frame};
   };
@@ -179,7 +187,10 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
       if (a->merged_into != 0 || b->merged_into != 0) continue;
       const bool b_absorbs = b->voxels > a->voxels;
       const std::int32_t from = b_absorbs ? a->id : b->id, into = b_absorbs ? b->id : a->id;
-      if (options.min_contact_share > 0) {
+      const bool unexcluded = options.contact_unless_unexcluded && same_class &&
+                              counts.apart == 0 && counts.excluded == 0 &&
+                              2 * counts.together_carried >= counts.together;
+      if (options.min_contact_share > 0 && !unexcluded) {
         // Measured only in a frame that covers the pair together: a pass over the smaller id's
         // leaves, not repeated every frame for a pair the geometry keeps apart.
         if (!std::binary_search(evidence.together.begin(), evidence.together.end(), pair)) continue;
@@ -242,6 +253,8 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
   for (std::int32_t id : matched.whole_targets) m.instances.count_seen(id, true);
   for (std::int32_t id : matched.parted_targets) m.instances.count_seen(id, false);
   std::vector<std::int32_t> instance_of_segment(segments.size(), 0);
+  // The id each detection carries: its match, or the id created for it below.
+  std::vector<std::int32_t> carried = matched.instance_for_detection;
   std::map<std::pair<std::int32_t, int>, double> thing_votes;  // (id, category) -> votes
   for (std::size_t s = 0; s < segments.size(); ++s) {
     const Segment& segment = segments[s];
@@ -253,6 +266,7 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
       if (id == 0) {
         id = m.instances.create_thing(f.frame_number);
         ++stats.new_instances;
+        carried[d] = id;
       }
       instance_of_segment[s] = id;
     } else if ((*f.support)[s] >= f.min_support) {
@@ -285,8 +299,7 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
   for (const auto& [id, delta] : changes.counts) m.instances.add_voxels(id, delta);
   for (const auto& [id, box] : changes.gained) m.extent(id).expand(box);
   if (o.merge_instances)
-    stats.merges = merge_covered_instances(m, pass1.contingency, matched.instance_for_detection,
-                                           f.frame_number);
+    stats.merges = merge_covered_instances(m, pass1.contingency, carried, f.frame_number);
   stats.vote_ms = ms_since(t1);
 }
 

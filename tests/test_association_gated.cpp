@@ -247,8 +247,9 @@ TEST_CASE("instance weights are tallied capped, in sixteenths of a vote, at leas
   CHECK(vote_weight_units(-1.0f, 4.0f) == 1);
 }
 
-TEST_CASE("merge evidence: one detection covering two targets, two detections holding two",
-          "[merge]") {
+TEST_CASE(
+    "merge evidence: one detection covering two targets, two detections holding two, exclusions",
+    "[merge]") {
   // d0 covers targets 1 (20 of 24) and 2 (15 of 16): union IoU' 35 / (40 + 40 - 35) = 0.78
   // against the best part 20 / 44 = 0.45. d1 matched target 3, d0 matched target 1.
   Contingency t;
@@ -260,7 +261,13 @@ TEST_CASE("merge evidence: one detection covering two targets, two detections ho
   MergeOptions o;
   PairEvidence e = pair_evidence(t, {1, 3}, o);
   CHECK(e.together == std::vector<IdPair>{{1, 2}});
+  CHECK(e.together_carried == std::vector<IdPair>{{1, 2}});  // d0 carries target 1
   CHECK(e.apart == std::vector<IdPair>{{1, 3}});
+  // d0 carrying an id born this frame covers them all the same, but carries neither.
+  e = pair_evidence(t, {12, 3}, o);
+  CHECK(e.together == std::vector<IdPair>{{1, 2}});
+  CHECK(e.together_carried.empty());
+  e = pair_evidence(t, {1, 3}, o);
   // Target 2 only half inside: no evidence.
   t.target_size = {24, 31, 30};
   t.joint = {20, 15, 0, 0, 0, 30};
@@ -286,6 +293,36 @@ TEST_CASE("merge evidence: one detection covering two targets, two detections ho
   e = pair_evidence(t, {1, 3}, o);
   CHECK(e.together == std::vector<IdPair>{{1, 2}});
   CHECK(e.apart == std::vector<IdPair>{{1, 3}});
+
+  // Exclusions: a matched target while another, matched to none, was in view with at least
+  // min_voxels voxels, under `coverage` of them inside the matched one's detection. d0 matched
+  // target 1; target 2 (matched to none) has 4 of its 16 visible voxels in d0: excluded by 1;
+  // target 3 is matched (apart, not excluded). The untouched ids 7 (12 voxels) and 9 (9 < 10).
+  t.joint = {20, 4, 0, 0, 0, 30};
+  t.target_size = {24, 16, 30};
+  t.untouched = {7, 9};
+  t.untouched_size = {12, 9};
+  e = pair_evidence(t, {1, 3}, o);
+  CHECK(e.excluded == std::vector<IdPair>{{1, 2}, {1, 7}, {2, 3}, {3, 7}});
+  // Target 2 with 8 of 16 inside d0 (half: inside) is excluded by d1's target 3 only.
+  t.joint = {20, 8, 0, 0, 0, 30};
+  CHECK(pair_evidence(t, {1, 3}, o).excluded == std::vector<IdPair>{{1, 7}, {2, 3}, {3, 7}});
+  // d1 carries id 12, born this frame (not a target): no pair apart (one target matched), and
+  // 12 excludes target 2 (none of it in d1) and the untouched 7, not target 3 (all in d1); target
+  // 1 excludes 3 (carried by none now), 7 and the newborn 12.
+  e = pair_evidence(t, {1, 12}, o);
+  CHECK(e.apart.empty());
+  CHECK(e.excluded == std::vector<IdPair>{{1, 3}, {1, 7}, {1, 12}, {2, 12}, {7, 12}});
+  // Nothing matched: nothing excluded.
+  CHECK(pair_evidence(t, {0, 0}, o).excluded.empty());
+  t.untouched = {3, 9};  // an untouched id that is also a target
+  CHECK_THROWS_AS(pair_evidence(t, {1, 3}, o), std::invalid_argument);
+  t.untouched = {9, 7};  // not sorted
+  CHECK_THROWS_AS(pair_evidence(t, {1, 3}, o), std::invalid_argument);
+  t.untouched = {7};  // sizes of another length
+  CHECK_THROWS_AS(pair_evidence(t, {1, 3}, o), std::invalid_argument);
+  t.untouched.clear();
+  t.untouched_size.clear();
 
   const MergeCandidate old{9, 50};
   CHECK_FALSE(should_merge(2, 0, old, old, true, o));

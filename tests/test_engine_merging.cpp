@@ -325,10 +325,60 @@ TEST_CASE("the contact rule keeps two chairs one detection covered apart, and me
   CHECK(a != 0);
   CHECK(b != 0);
   CHECK(a != b);
+  // Each chair was matched while the other was in view at void pixels: excluded, so the
+  // contact rule holds for them (the test below merges two pieces nothing excluded).
+  CHECK(mapper.instances().pair_counts().at({std::min(a, b), std::max(a, b)}).excluded >= 4);
   // The sofa's halves share their boundary: they still merge under the rule (the default).
   CHECK(association::MergeOptions().min_contact_share == 0.25);
   const Mapper sofa = run_sofa(true);
   CHECK(sofa.sample({-0.2, 0, 1.5}).instance == sofa.sample({0.2, 0, 1.5}).instance);
+}
+
+TEST_CASE("two pieces of one object seen from opposite sides merge though they never touch",
+          "[panoptic][merge]") {
+  // Two panels 0.3 m apart on a wall (their voxels border the wall's more than each other's):
+  // frames 0-4 look from x = -0.9 m, where only the left panel is in view, frames 5-9 from
+  // x = +0.9 m, only the right one (as the two sides of a toilet are seen from its two sides),
+  // frames 10-13 from the middle, one detection covering both. No frame saw them apart, none
+  // matched one while the other was in view outside its detection: one object, though their
+  // voxels share no face.
+  const std::vector<Primitive> scene{{Primitive::kBox, {-0.45, -0.25, 1.5}, {-0.15, 0.25, 1.52}, 1},
+                                     {Primitive::kBox, {0.15, -0.25, 1.5}, {0.45, 0.25, 1.52}, 2},
+                                     {Primitive::kPlane, {0, 0, 1.53}, {0, 0, -1}, 3}};
+  const auto run = [&](bool unexcluded) {
+    MapperOptions o = panoptic_options();
+    o.merge.contact_unless_unexcluded = unexcluded;
+    Mapper mapper(o);
+    int merges = 0;
+    for (int i = 0; i < 14; ++i) {
+      Eigen::Matrix4d pose = Eigen::Matrix4d::Identity();
+      pose(0, 3) = i < 5 ? -0.9 : i < 10 ? 0.9 : 0.0;
+      const int shown = i < 5 ? 1 : 2;
+      const FrameStats s =
+          integrate_labelled(mapper, scene, pose, i, {{shown, thing(kChair)}, {3, stuff(kWall)}},
+                             [i](cv::Mat& index, const cv::Mat& ids) {
+                               if (i >= 10) index.setTo(0, ids == 1);
+                             });
+      REQUIRE(s.detections == 1);
+      CHECK(s.new_instances == (i == 0 || i == 5 ? 1 : 0));
+      merges += s.merges;
+    }
+    return std::make_pair(merges, std::move(mapper));
+  };
+  const Eigen::Vector3d left(-0.3, 0, 1.5), right(0.3, 0, 1.5);
+  {
+    const auto [merges, mapper] = run(false);  // the contact rule alone keeps them apart
+    CHECK(merges == 0);
+    CHECK(mapper.sample(left).instance != mapper.sample(right).instance);
+  }
+  const auto [merges, mapper] = run(true);
+  CHECK(merges == 1);
+  const std::int32_t kept = mapper.sample(left).instance;
+  CHECK(kept != 0);
+  CHECK(mapper.sample(right).instance == kept);
+  const InstanceRecord* survivor = mapper.instances().find(kept);
+  REQUIRE(survivor != nullptr);
+  CHECK(survivor->class_votes.at(kChair) >= 12.0);
 }
 
 TEST_CASE("two ids of one object merge though their votes give them different classes",

@@ -251,13 +251,19 @@ TEST_CASE(
   InstanceTable t;
   for (int i = 0; i < 5; ++i) t.create_thing(0);  // ids 1..5
   t.count_apart(1, 2);
-  t.count_together(2, 3);
-  t.count_together(2, 3);
+  t.count_together(2, 3, true);
+  t.count_together(2, 3, false);
   t.count_apart(2, 3);
   t.count_apart(3, 4);
   t.count_apart(3, 4);
   t.count_apart(2, 4);
-  t.count_together(4, 5);
+  t.count_excluded(3, 4);
+  t.count_excluded(3, 4);
+  t.count_excluded(3, 4);
+  t.count_excluded(2, 4);
+  t.count_together(4, 5, true);
+  CHECK(t.pair_counts().at({2, 3}).together == 2);
+  CHECK(t.pair_counts().at({2, 3}).together_carried == 1);
   using Pairs = std::set<std::pair<std::int32_t, std::int32_t>>;
   CHECK(t.together_pairs() == Pairs{{2, 3}, {4, 5}});
   // 3 into 2: (2,3) is dropped; (3,4) joins (2,4) with the larger count, 2 (the frame that
@@ -266,15 +272,29 @@ TEST_CASE(
   CHECK(t.pair_counts().size() == 3);
   CHECK(t.pair_counts().at({1, 2}).apart == 1);
   CHECK(t.pair_counts().at({2, 4}).apart == 2);
+  CHECK(t.pair_counts().at({2, 4}).excluded == 3);
   CHECK(t.pair_counts().at({2, 4}).together == 0);
   CHECK(t.together_pairs() == Pairs{{4, 5}});
   // 5 into 1: (4,5) becomes (1,4), still covered together; the round trip keeps the list.
   t.merge(5, 1);
   CHECK(t.pair_counts().at({1, 4}).together == 1);
+  CHECK(t.pair_counts().at({1, 4}).together_carried == 1);
   CHECK(t.together_pairs() == Pairs{{1, 4}});
-  const InstanceTable back = InstanceTable::from_json(t.to_json(0.45), "instances.json");
+  nlohmann::json j = t.to_json(0.45);
+  const InstanceTable back = InstanceTable::from_json(j, "instances.json");
   CHECK(back.together_pairs() == t.together_pairs());
   CHECK(back.pair_counts().size() == t.pair_counts().size());
+  CHECK(back.pair_counts().at({2, 4}).excluded == 3);
+  CHECK(back.pair_counts().at({1, 4}).together_carried == 1);
+  // A table written before exclusions were counted: four entries a pair, the others read 0.
+  for (auto& pair : j.at("pairs")) {
+    pair.erase(5);
+    pair.erase(4);
+  }
+  const InstanceTable old = InstanceTable::from_json(j, "instances.json");
+  CHECK(old.pair_counts().at({2, 4}).apart == 2);
+  CHECK(old.pair_counts().at({2, 4}).excluded == 0);
+  CHECK(old.pair_counts().at({1, 4}).together_carried == 0);
 }
 
 TEST_CASE("saved map reloads the same instance table and labels", "[votes][json]") {
