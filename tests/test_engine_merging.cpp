@@ -69,6 +69,27 @@ Mapper run_fragment(int right_category, bool absorb, int last = 6, int fragment_
   return mapper;
 }
 
+// Two objects of one chair class (primitives 1 and 2) before a stuff wall (3): frames 0-4 label
+// the first, 5-9 the second (each born when first labelled), 10-13 one detection covers both, as a
+// segmenter merging neighbours would; frame i is seen from pose_of(i). Returns the merges.
+std::pair<int, Mapper> run_pair(const std::vector<Primitive>& scene, const MapperOptions& o,
+                                const std::function<Eigen::Matrix4d(int)>& pose_of) {
+  Mapper mapper(o);
+  int merges = 0;
+  for (int i = 0; i < 14; ++i) {
+    const int shown = i < 5 ? 1 : 2;
+    const FrameStats s = integrate_labelled(mapper, scene, pose_of(i), i,
+                                            {{shown, thing(kChair)}, {3, stuff(kWall)}},
+                                            [i](cv::Mat& index, const cv::Mat& ids) {
+                                              if (i >= 10) index.setTo(0, ids == 1);
+                                            });
+    REQUIRE(s.detections == 1);
+    CHECK(s.new_instances == (i == 0 || i == 5 ? 1 : 0));
+    merges += s.merges;
+  }
+  return std::make_pair(merges, std::move(mapper));
+}
+
 }  // namespace
 
 TEST_CASE("instance contacts count face neighbours of the flagged ids", "[panoptic][fragments]") {
@@ -291,27 +312,14 @@ TEST_CASE("two ids of one object first seen apart merge into one with the summed
 TEST_CASE("the contact rule keeps two chairs one detection covered apart, and merges the sofa",
           "[panoptic][merge]") {
   // Two chair-sized boxes 0.3 m apart (more than two truncations: their labelled voxels never
-  // touch) before a wall: frames 0-4 label the left chair, 5-9 the right one, 10-13 one
-  // detection covers both, as a segmenter merging neighbours would.
+  // touch) before a wall, seen from the front (run_pair's frames).
   const std::vector<Primitive> scene{{Primitive::kBox, {-0.45, -0.25, 1.5}, {-0.15, 0.25, 1.8}, 1},
                                      {Primitive::kBox, {0.15, -0.25, 1.5}, {0.45, 0.25, 1.8}, 2},
                                      {Primitive::kPlane, {0, 0, 2.1}, {0, 0, -1}, 3}};
   const auto run = [&](double min_contact_share) {
     MapperOptions o = panoptic_options();
     o.merge.min_contact_share = min_contact_share;
-    Mapper mapper(o);
-    int merges = 0;
-    for (int i = 0; i < 14; ++i) {
-      const int shown = i < 5 ? 1 : 2;
-      const FrameStats s = integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i,
-                                              {{shown, thing(kChair)}, {3, stuff(kWall)}},
-                                              [i](cv::Mat& index, const cv::Mat& ids) {
-                                                if (i >= 10) index.setTo(0, ids == 1);
-                                              });
-      REQUIRE(s.detections == 1);
-      merges += s.merges;
-    }
-    return std::make_pair(merges, std::move(mapper));
+    return run_pair(scene, o, [](int) { return Eigen::Matrix4d::Identity(); });
   };
   const Eigen::Vector3d left(-0.3, 0, 1.5), right(0.3, 0, 1.5);
   {
@@ -348,22 +356,11 @@ TEST_CASE("two pieces of one object seen from opposite sides merge though they n
   const auto run = [&](bool unexcluded) {
     MapperOptions o = panoptic_options();
     o.merge.contact_unless_unexcluded = unexcluded;
-    Mapper mapper(o);
-    int merges = 0;
-    for (int i = 0; i < 14; ++i) {
+    return run_pair(scene, o, [](int i) {
       Eigen::Matrix4d pose = Eigen::Matrix4d::Identity();
       pose(0, 3) = i < 5 ? -0.9 : i < 10 ? 0.9 : 0.0;
-      const int shown = i < 5 ? 1 : 2;
-      const FrameStats s =
-          integrate_labelled(mapper, scene, pose, i, {{shown, thing(kChair)}, {3, stuff(kWall)}},
-                             [i](cv::Mat& index, const cv::Mat& ids) {
-                               if (i >= 10) index.setTo(0, ids == 1);
-                             });
-      REQUIRE(s.detections == 1);
-      CHECK(s.new_instances == (i == 0 || i == 5 ? 1 : 0));
-      merges += s.merges;
-    }
-    return std::make_pair(merges, std::move(mapper));
+      return pose;
+    });
   };
   const Eigen::Vector3d left(-0.3, 0, 1.5), right(0.3, 0, 1.5);
   {
