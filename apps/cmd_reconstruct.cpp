@@ -143,6 +143,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--established-votes", as.lap.established_votes},
           {"--merge", o.merge_instances},
           {"--merge-margin", o.merge.union_margin},
+          {"--merge-deficit", o.merge.deficit_share},
           {"--merge-min-frames", o.merge.min_matched_frames},
           {"--merge-min-age", o.merge.min_age_frames},
           {"--merge-min-together", o.merge.min_together},

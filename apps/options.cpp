@@ -63,6 +63,10 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
   cmd.add_option("--merge-margin", base.merge.union_margin,
                  "merging: IoU by which a detection's union of two instances must beat either part")
       ->capture_default_str();
+  cmd.add_option("--merge-deficit", base.merge.deficit_share,
+                 "merging: ... or the share of the best part's shortfall from IoU 1 that the union "
+                 "must close (0 = off)")
+      ->capture_default_str();
   cmd.add_option("--merge-min-frames", base.merge.min_matched_frames,
                  "merging: frames each instance must have been matched in")
       ->capture_default_str();
@@ -186,6 +190,8 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
     throw std::invalid_argument("--containment must be non-negative");
   if (!(o.merge.apart_ratio >= 0))
     throw std::invalid_argument("--merge-apart-ratio must be non-negative");
+  if (!(o.merge.deficit_share >= 0 && o.merge.deficit_share < 1))
+    throw std::invalid_argument("--merge-deficit must be in [0, 1)");
   if (!(o.merge.min_contact_share >= 0 && o.merge.min_contact_share <= 1))
     throw std::invalid_argument("--merge-min-contact must be in [0, 1]");
   if (merge != "auto" && merge != "on" && merge != "off")

@@ -41,7 +41,9 @@ PairEvidence pair_evidence(const Contingency& table,
     }
     if (inside.size() < 2) continue;
     const double together = static_cast<double>(joint) / static_cast<double>(n[d] + sizes - joint);
-    if (together < best + options.union_margin) continue;
+    const bool closes_shortfall =
+        options.deficit_share > 0 && 1 - together <= (1 - best) * (1 - options.deficit_share);
+    if (together < best + options.union_margin && !closes_shortfall) continue;
     const std::int32_t carried = instance_for_detection[d];
     for (std::size_t i = 0; i < inside.size(); ++i)
       for (std::size_t j = i + 1; j < inside.size(); ++j) {

@@ -15,6 +15,9 @@ struct MergeOptions {
   // labelled ones (M'_t would say it is).
   double coverage = 0.5;
   double union_margin = 0.1;     // the union's IoU' must beat the best part's by this much
+  // ... or close this share of the best part's shortfall 1 - IoU' (0 = off): a small piece wholly
+  // inside the detection of a large one adds little IoU' but takes away most of what was missing.
+  double deficit_share = 0.3;
   // Targets with fewer visible labelled voxels are never counted covered together; seen apart
   // they count whatever their size (two detections matched them: the LAP found each worth a match).
   std::int64_t min_voxels = 10;
@@ -44,7 +47,8 @@ using IdPair = std::pair<std::int32_t, std::int32_t>;  // first < second
 
 struct PairEvidence {
   // Pairs of targets that one detection covers (each mostly inside it), and whose union explains
-  // the detection better than either part by union_margin in IoU' (sorted, distinct).
+  // the detection better than either part by union_margin in IoU', or closes deficit_share of the
+  // best part's shortfall (sorted, distinct).
   std::vector<IdPair> together;
   // Those of them whose covering detection carries one of the two (sorted, distinct).
   std::vector<IdPair> together_carried;

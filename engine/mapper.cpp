@@ -73,6 +73,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"lap_union", association::lap_union_name(association.lap)},
           {"merge_instances", merge_instances},
           {"merge_margin", merge.union_margin},
+          {"merge_deficit", merge.deficit_share},
           {"merge_min_frames", merge.min_matched_frames},
           {"merge_min_age", merge.min_age_frames},
           {"merge_min_together", merge.min_together},

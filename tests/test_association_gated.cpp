@@ -346,3 +346,31 @@ TEST_CASE(
   o.min_age_frames = 0;
   CHECK_FALSE(should_merge(3, 0, old, {3, 40}, true, o));
 }
+
+TEST_CASE(
+    "merge evidence: a small piece wholly inside a large one's detection closes its shortfall",
+    "[merge]") {
+  // d0 holds all 84 visible voxels of target 1 and all 10 of target 2, 102 voxels in all: the
+  // best part scores 84 / 102 = 0.824, the union 94 / 102 = 0.922, 0.098 better (under the
+  // default margin 0.1) but 10 of the best part's 18 missing voxels found: 56 % of its shortfall.
+  Contingency t;
+  t.num_detections = 1;
+  t.targets = {1, 2};
+  t.joint = {84, 10};
+  t.detection_size = {102};
+  t.target_size = {84, 10};
+  MergeOptions o;
+  CHECK(o.union_margin == 0.1);
+  CHECK(o.deficit_share == 0.3);
+  CHECK(pair_evidence(t, {1}, o).together == std::vector<IdPair>{{1, 2}});
+  o.deficit_share = 0.6;  // 56 % < 60 %
+  CHECK(pair_evidence(t, {1}, o).together.empty());
+  o.deficit_share = 0;  // off: the margin alone
+  CHECK(pair_evidence(t, {1}, o).together.empty());
+  o.union_margin = 0.09;
+  CHECK(pair_evidence(t, {1}, o).together == std::vector<IdPair>{{1, 2}});
+  // A detection of 120 voxels: the union finds 10 of the 36 missing (28 % < 30 %), 0.083 better.
+  o = MergeOptions{};
+  t.detection_size = {120};
+  CHECK(pair_evidence(t, {1}, o).together.empty());
+}

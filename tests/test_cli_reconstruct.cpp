@@ -549,21 +549,24 @@ TEST_CASE("reconstruct --preset released: the released code's settings, explicit
   CHECK(defaults["merge_apart_ratio"] == 1.5);
   CHECK(defaults["merge_min_together"] == 3);
   CHECK(defaults["merge_min_age"] == 30);
+  CHECK(defaults["merge_deficit"] == 0.3);
   const json merging =
       read_json(room_run("cli_out_merging",
-                         "--segmentation panoptic --merge-apart-ratio 4.5 --merge-min-together 5")
+                         "--segmentation panoptic --merge-apart-ratio 4.5 --merge-min-together 5 "
+                         "--merge-deficit 0")
                     .out /
                 "report.json")["options"];
   CHECK(merging["merge_apart_ratio"] == 4.5);
   CHECK(merging["merge_min_together"] == 5);
+  CHECK(merging["merge_deficit"] == 0.0);
 }
 
 TEST_CASE("reconstruct: the gated LAP's options are checked") {
   for (const std::string bad :
        {"--class-weight 1.5", "--birth-iou -0.1", "--birth-iou 1", "--containment -1",
         "--merge sometimes", "--vote-weight two", "--lap-union some", "--association Lap",
-        "--preset paper", "--merge-apart-ratio -1", "--merge-min-together 0",
-        "--merge-min-age -1"}) {
+        "--preset paper", "--merge-apart-ratio -1", "--merge-min-together 0", "--merge-min-age -1",
+        "--merge-deficit 1", "--merge-deficit -0.5"}) {
     INFO(bad);
     const fs::path out = fresh_dir("cli_bad_lap");
     const CommandResult r = cli("reconstruct --sequence " + q(room()) + " --out " + q(out) +
