@@ -140,6 +140,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--containment", as.lap.containment},
           {"--parted-ratio", as.lap.parted_ratio},
           {"--part-min-whole", as.lap.part_min_whole},
+          {"--young-frames", as.lap.young_frames},
           {"--established-votes", as.lap.established_votes},
           {"--merge", o.merge_instances},
           {"--merge-margin", o.merge.union_margin},

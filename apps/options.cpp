@@ -51,6 +51,11 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "young target may hold two objects: its part starts an instance)")
       ->check(non_negative_number())
       ->capture_default_str();
+  cmd.add_option("--young-frames", base.association.lap.young_frames,
+                 "lap: targets matched in fewer frames since their birth are scored by voxel "
+                 "counts, not instance weights (0 = none)")
+      ->check(non_negative_number())
+      ->capture_default_str();
   cmd.add_option("--established-votes", base.association.lap.established_votes,
                  "lap: votes at which a voxel's instance weight counts as established (the cap of "
                  "the weight tallies)")

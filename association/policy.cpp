@@ -43,6 +43,13 @@ Matrix lap_scores(const Contingency& table, const LapOptions& options,
     double total = 0;
     if (evidence)
       for (const auto& [category, votes] : evidence->target_votes[t]) total += votes;
+    // A target matched in fewer than young_frames frames (none recorded: never) has no labels
+    // older than one vote: counted voxels, not weights.
+    const int matched_frames =
+        evidence && !evidence->target_whole_frames.empty()
+            ? evidence->target_whole_frames[t] + evidence->target_parted_frames[t]
+            : 0;
+    const bool by_weight = weighted && !(evidence && matched_frames < options.young_frames);
     for (int d = 0; d < rows; ++d) {
       const std::size_t i = static_cast<std::size_t>(d) * cols + t;
       const std::int64_t c = table.joint[i];
@@ -54,11 +61,11 @@ Matrix lap_scores(const Contingency& table, const LapOptions& options,
         const double own = it == votes.end() ? 0.0 : it->second;
         agreement = (own + 0.5 * options.class_prior) / (total + options.class_prior);
       }
-      const double iou = weighted ? static_cast<double>(table.joint_weight[i]) /
-                                        static_cast<double>(table.detection_mapped_weight[d] +
-                                                            table.target_labelled_weight[t] -
-                                                            table.joint_weight[i])
-                                  : static_cast<double>(c) / static_cast<double>(n[d] + m[t] - c);
+      const double iou = by_weight ? static_cast<double>(table.joint_weight[i]) /
+                                         static_cast<double>(table.detection_mapped_weight[d] +
+                                                             table.target_labelled_weight[t] -
+                                                             table.joint_weight[i])
+                                   : static_cast<double>(c) / static_cast<double>(n[d] + m[t] - c);
       s.values[i] = iou * (1.0 - options.class_weight * (1.0 - agreement));
     }
   }

@@ -22,9 +22,13 @@
 //      instance, target voxels seen at labelled pixels; the raw N_d, M_t when those are not
 //      measured); with weighted_iou (and weight tallies) each of those voxels counts by its
 //      capped instance weight, so that labels the map holds firmly weigh more than labels one
-//      or two frames painted. p_t(c_d) is the share of target t's class votes (plus class_prior
-//      pseudo-votes split evenly between agree and disagree) for the detection's category: an
-//      established instance of another class needs more overlap, a fresh one is near neutral.
+//      or two frames painted. A target matched in fewer than young_frames frames since its birth
+//      is compared by voxel counts even then: all its labels are one vote old, so by weight the
+//      established labels around it (a picture first mapped as wall) would hold every detection
+//      of it under birth_iou, and each frame would start the object anew. p_t(c_d) is the share
+//      of target t's class votes (plus class_prior pseudo-votes split evenly between agree and
+//      disagree) for the detection's category: an established instance of another class needs
+//      more overlap, a fresh one is near neutral.
 //   2. The LAP on the D x (T + D) matrix [s | birth], birth[d, T+d] = birth_iou and -inf elsewhere,
 //      picks match-or-new jointly. Subtracting each row's birth value leaves the same optimum, so
 //      it is solved as the rectangular LAP on gains max(0, s - birth_iou), a zero gain reading as
@@ -68,6 +72,7 @@ struct LapOptions {
   // Instance weights are tallied up to this many votes (an established voxel), > 0.
   double established_votes = 4.0;
   bool weighted_iou = true;  // step 1's IoU' over instance weights instead of voxel counts
+  int young_frames = 1;  // targets matched in fewer frames use voxel counts in step 1 (0 = none)
 };
 
 // What the map knows beyond this frame's contingency, for Method::kLap: the category of each

@@ -69,6 +69,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"lap_containment", association.lap.containment},
           {"lap_parted_ratio", association.lap.parted_ratio},
           {"lap_part_min_whole", association.lap.part_min_whole},
+          {"lap_young_frames", association.lap.young_frames},
           {"lap_established_votes", association.lap.established_votes},
           {"lap_union", association::lap_union_name(association.lap)},
           {"merge_instances", merge_instances},

@@ -238,6 +238,57 @@ TEST_CASE("the weighted IoU counts each known voxel by its capped instance weigh
   CHECK_THROWS_AS(check(t), std::invalid_argument);
 }
 
+TEST_CASE("a target never matched since its birth is scored by voxel counts, not weights",
+          "[lap]") {
+  // A picture first mapped as wall: its detection holds 350 mapped voxels, 100 of them on the
+  // picture's id born last frame (1 vote each, 16 units) and 250 on the wall (established, 64
+  // units); the id's 100 labelled voxels are all inside. Weighted: 1600 / (1600 + 16000 + 1600 -
+  // 1600) = 1 / 11, under the birth score; counted: 100 / (350 + 100 - 100) = 2 / 7.
+  Contingency t;
+  t.num_detections = 1;
+  t.targets = {9};
+  t.joint = {100};
+  t.detection_size = {360};
+  t.target_size = {100};
+  t.detection_mapped = {350};
+  t.target_labelled = {100};
+  t.joint_weight = {100 * 16};
+  t.detection_mapped_weight = {100 * 16 + 250 * 64};
+  t.target_labelled_weight = {100 * 16};
+  REQUIRE_NOTHROW(check(t));
+  MapEvidence e;
+  e.detection_category = {11};
+  e.target_votes = {{{11, 1.0}}};  // agreement (1 + 0.5) / (1 + 1): a factor 1 - 0.5 * 0.25
+  e.target_whole_frames = {0};
+  e.target_parted_frames = {0};
+  AssociationOptions o = lap();
+  CHECK(o.lap.young_frames == 1);  // the default
+  CHECK(lap_scores(t, o.lap, &e)(0, 0) == Approx(2.0 / 7.0 * 0.875));
+  AssociationResult r = associate(t, o, &e);
+  CHECK(r.instance_for_detection == Ids{9});
+  // Matched once since (whole or in parts), the same target is scored by its weights: new.
+  for (const auto& [whole, parted] : {std::pair{1, 0}, std::pair{0, 1}}) {
+    e.target_whole_frames = {whole};
+    e.target_parted_frames = {parted};
+    CHECK(lap_scores(t, o.lap, &e)(0, 0) == Approx(1.0 / 11.0 * 0.875));
+    CHECK(associate(t, o, &e).instance_for_detection == Ids{0});
+  }
+  // young_frames 2 still counts it after one match; 0 never counts.
+  o.lap.young_frames = 2;
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{9});
+  e.target_whole_frames = {0};
+  e.target_parted_frames = {0};
+  o.lap.young_frames = 0;
+  CHECK(lap_scores(t, o.lap, &e)(0, 0) == Approx(1.0 / 11.0 * 0.875));
+  CHECK(associate(t, o, &e).instance_for_detection == Ids{0});
+  // Evidence without history reads as never matched; no evidence at all leaves the weights.
+  o.lap.young_frames = 1;
+  e.target_whole_frames.clear();
+  e.target_parted_frames.clear();
+  CHECK(lap_scores(t, o.lap, &e)(0, 0) == Approx(2.0 / 7.0 * 0.875));
+  CHECK(lap_scores(t, o.lap, nullptr)(0, 0) == Approx(1.0 / 11.0));
+}
+
 TEST_CASE("instance weights are tallied capped, in sixteenths of a vote, at least one", "[lap]") {
   CHECK(vote_weight_units(0.0f, 4.0f) == 1);
   CHECK(vote_weight_units(0.01f, 4.0f) == 1);

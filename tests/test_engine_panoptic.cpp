@@ -252,6 +252,53 @@ TEST_CASE("an object that leaves the view and returns keeps its id, a new object
   CHECK(rc->class_votes == std::map<int, double>{{kTable, 3.0}});
 }
 
+// A picture on a wall, its left two thirds mapped as wall in frames 0-5 (the segmenter missed it),
+// then detected from the front in frames 6-19: frame 6 gives it an id holding the right third,
+// the only voxels no frame had labelled. From frame 7 its detection holds the wall's voxels at 6
+// votes (tallied at 4) beside the id's at 1: by weight IoU' = R / (R + 4 L) ~ 1/9 < 0.15, by
+// counts R / (L + R) ~ 1/3.
+namespace {
+std::vector<FrameStats> late_picture(int young_frames, std::int32_t& picture, std::int32_t& left) {
+  const std::vector<Primitive> scene{{Primitive::kPlane, {0, 0, 0}, {0, -1, 0}, 1},  // wall y = 0
+                                     {Primitive::kBox, {-0.3, -0.03, 0.8}, {0.3, 0.0, 1.2}, 2}};
+  MapperOptions o = panoptic_options();
+  o.association.lap.young_frames = young_frames;
+  Mapper mapper(o);
+  std::vector<FrameStats> stats;
+  for (int i = 0; i < 20; ++i) {
+    // 1.5 m from the wall the view is 1.67 m wide: centred at x = -0.73 it ends at x = 0.1.
+    const double x = i < 6 ? -0.73 : 0.0;
+    const Segment picture_segment = i < 6 ? stuff(kWall) : thing(kPicture);
+    stats.push_back(integrate_labelled(mapper, scene, look_at({x, -1.5, 1.0}, {x, 0, 1.0}), i,
+                                       {{1, stuff(kWall)}, {2, picture_segment}}));
+  }
+  picture = mapper.sample({0.2, -0.03, 1.0}).instance;  // the right third, unseen before frame 6
+  left = mapper.sample({-0.2, -0.03, 1.0}).instance;    // the left part, at the end
+  return stats;
+}
+}  // namespace
+
+TEST_CASE("a thing first mapped as stuff keeps the id it is born with when detected later",
+          "[panoptic]") {
+  std::int32_t picture = 0, left = 0;
+  const std::vector<FrameStats> stats = late_picture(1, picture, left);
+  REQUIRE(stats[6].detections == 1);
+  REQUIRE(stats[6].new_instances == 1);
+  for (int i = 7; i < 20; ++i) {
+    INFO("frame " << i);
+    CHECK(stats[i].detections == 1);
+    CHECK(stats[i].matches == 1);
+    CHECK(stats[i].new_instances == 0);
+  }
+  // The detections' votes took the wall's voxels over: the whole picture is one id.
+  CHECK(left == picture);
+  // Scored by weights alone, the id loses its next detection to a birth.
+  std::int32_t by_weight = 0, left_by_weight = 0;
+  const std::vector<FrameStats> weighted = late_picture(0, by_weight, left_by_weight);
+  CHECK(weighted[7].matches == 0);
+  CHECK(weighted[7].new_instances == 1);
+}
+
 TEST_CASE("stuff classes keep one id each and are never matched to thing detections",
           "[panoptic]") {
   const std::vector<Primitive> scene{{Primitive::kPlane, {0, 0, 0}, {0, 0, 1}, 1},   // floor z = 0
