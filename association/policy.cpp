@@ -14,6 +14,9 @@ namespace {
 // can come out a few ulps below 1/k; the comparison must not hinge on that rounding.
 constexpr double kRoundingSlack = 1e-12;
 
+// Target t's entry of a MapEvidence history (whole or parted frames); empty = no history, 0.
+int history(const std::vector<int>& frames, int t) { return frames.empty() ? 0 : frames[t]; }
+
 }  // namespace
 
 double detection_threshold(const AssociationOptions& options, int candidates, int num_detections) {
@@ -43,13 +46,12 @@ Matrix lap_scores(const Contingency& table, const LapOptions& options,
     double total = 0;
     if (evidence)
       for (const auto& [category, votes] : evidence->target_votes[t]) total += votes;
-    // A target matched in fewer than young_frames frames (none recorded: never) has no labels
-    // older than one vote: counted voxels, not weights.
-    const int matched_frames =
-        evidence && !evidence->target_whole_frames.empty()
-            ? evidence->target_whole_frames[t] + evidence->target_parted_frames[t]
-            : 0;
-    const bool by_weight = weighted && !(evidence && matched_frames < options.young_frames);
+    // A target matched in fewer than young_frames frames has no labels older than one vote:
+    // counted voxels, not weights.
+    const bool young = evidence && history(evidence->target_whole_frames, t) +
+                                           history(evidence->target_parted_frames, t) <
+                                       options.young_frames;
+    const bool by_weight = weighted && !young;
     for (int d = 0; d < rows; ++d) {
       const std::size_t i = static_cast<std::size_t>(d) * cols + t;
       const std::int64_t c = table.joint[i];
@@ -92,9 +94,6 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
   }
   // Step 3: parts of a target another detection of the same category matched.
   const std::vector<std::int64_t>& n = union_detection_sizes(table, lap.known_union);
-  auto history = [](const std::vector<int>& frames, int t) {
-    return frames.empty() ? 0 : frames[t];
-  };
   const std::vector<int> matched = column;
   std::vector<char> parted(cols, 0);
   for (int d = 0; d < rows; ++d) {
