@@ -72,6 +72,10 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_flag("--seg-detector-errors", args->options.detector_errors,
                 "Add a detector's errors: void clutter detected as things, truncated masks, "
                 "shifted borders between touching objects");
+  cmd->add_option("--seg-missed-stuff", args->options.missed_stuff,
+                  "Share of missed things whose pixels take the stuff class around them, as a "
+                  "panoptic head fills unclaimed pixels (else they stay void)")
+      ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--seg-error-kinds", args->error_kinds,
                   "Only these kinds of segmentation error, comma-separated: merge, miss, class, "
                   "split, boundary, bleed (coherent model), clutter, truncate, border (detector); "
@@ -89,8 +93,9 @@ void add_simulate_command(CLI::App& app) {
       for (const CLI::Option* rgbd_only : {frames, width, height})
         if (rgbd_only->count() > 0)
           throw InputError(rgbd_only->get_name(), "applies to --sensor rgbd only");
-      for (const char* rgbd_only : {"--mesh-gt", "--scene", "--label-map", "--name",
-                                    "--seg-detector-errors", "--seg-error-kinds"})
+      for (const char* rgbd_only :
+           {"--mesh-gt", "--scene", "--label-map", "--name", "--seg-detector-errors",
+            "--seg-error-kinds", "--seg-missed-stuff"})
         if (cmd->get_option(rgbd_only)->count() > 0)
           throw InputError(rgbd_only, "applies to --sensor rgbd only");
       sim::LidarSimulationOptions o = args->lidar;

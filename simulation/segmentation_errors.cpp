@@ -48,7 +48,8 @@ enum Purpose : std::uint64_t {
   kClutter = 14,
   kClutterClass = 15,
   kTruncation = 16,
-  kBorder = 17
+  kBorder = 17,
+  kMissedStuff = 18
 };
 
 // The episode of `object` at the coherence's frame; boundaries are offset per object.
@@ -227,6 +228,7 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     double cut = 0, tx = 0, ty = 0;  // truncation: pixels with (p - centroid) . t > cut are lost
     double cx = 0, cy = 0, ax = 0, ay = 0;
     int second = -1;  // index of the split-off half
+    int fill = -1;    // a missed segment's pixels go to this stuff segment (-1: void)
   };
   std::vector<Decision> decision(protos);
   int next_index = protos;
@@ -271,6 +273,32 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
       d.second = next_index++;
     }
   }
+  // Missed things filled with the stuff around them, as a panoptic head's semantic branch fills
+  // the pixels no mask claims: the stuff segment most common within 6 pixels of the mask.
+  if (coherence.missed_stuff > 0) {
+    const cv::Mat ring = disc(6);
+    for (int s = 0; s < protos; ++s) {
+      Decision& d = decision[s];
+      if (!d.missed) continue;
+      Rng draws = detector_draws(coherence, kMissedStuff, proto_object[s],
+                                 static_cast<std::uint64_t>(proto_object[s]));
+      if (!draws.chance(coherence.missed_stuff)) continue;
+      cv::Mat mask = seg == s, grown;
+      cv::dilate(mask, grown, ring);
+      std::map<int, int> around;
+      for (int v = 0; v < rows; ++v) {
+        const std::uint8_t* g = grown.ptr<std::uint8_t>(v);
+        const std::uint8_t* m = mask.ptr<std::uint8_t>(v);
+        const std::int32_t* in = seg.ptr<std::int32_t>(v);
+        for (int u = 0; u < cols; ++u)
+          if (g[u] && !m[u] && in[u] >= 0 && !proto_thing[in[u]]) ++around[in[u]];
+      }
+      int best = -1, most = 0;
+      for (const auto& [stuff, count] : around)
+        if (count > most) best = stuff, most = count;
+      d.fill = best;
+    }
+  }
   // Final segment index per pixel (-1 void).
   cv::Mat label(rows, cols, CV_32S, cv::Scalar(-1));
   for (int v = 0; v < rows; ++v) {
@@ -279,7 +307,11 @@ PanopticImage predict_panoptic(const cv::Mat& object_map, const std::vector<int>
     for (int u = 0; u < cols; ++u) {
       if (in[u] < 0) continue;
       const Decision& d = decision[in[u]];
-      if (d.missed || (d.truncated && (u - d.cx) * d.tx + (v - d.cy) * d.ty > d.cut)) continue;
+      if (d.missed) {
+        out[u] = d.fill;
+        continue;
+      }
+      if (d.truncated && (u - d.cx) * d.tx + (v - d.cy) * d.ty > d.cut) continue;
       out[u] = d.split && (u - d.cx) * d.ax + (v - d.cy) * d.ay > 0 ? d.second : in[u];
     }
   }

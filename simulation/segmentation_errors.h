@@ -29,6 +29,11 @@
 //    from its centroid along a random direction, k uniform in [0, 0.8]: 20-50 % of it), p = 0.25 s;
 //  - shifted borders: of two touching same-class segments not merged, one takes the other's pixels
 //    within 4 + 12 s pixels of its own mask, p = 0.3 s per pair.
+//
+// ErrorCoherence::missed_stuff (p) fills a missed thing's pixels, with probability p per object
+// (per frame, or per episode under the coherent model, from its own stream), with the stuff
+// segment most common within 6 pixels around its mask, as a panoptic head's semantic branch
+// labels the pixels no instance mask claims; without stuff around, or otherwise, they stay void.
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <string>
@@ -77,6 +82,7 @@ struct ErrorCoherence {
   int frame = 0;
   bool detector = false;  // also the detector's errors: clutter, truncated masks, shifted borders
   unsigned kinds = kAllErrors;
+  double missed_stuff = 0;  // share of missed things whose pixels take the stuff around them
 };
 
 // object_map: CV_32S object index per pixel, -1 none. object_category: category id of each

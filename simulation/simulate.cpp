@@ -123,7 +123,8 @@ SimulationSummary simulate(const Scene& scene, const SimulationOptions& o) {
           Rng segmentation_rng(stream_seed(o.seed, kSegmentation, i));
           const PanopticImage panoptic = predict_panoptic(
               object_map, object_category, categories, o.segmentation_errors, segmentation_rng,
-              {o.error_episode_frames, o.seed, i, o.detector_errors, o.error_kinds});
+              {o.error_episode_frames, o.seed, i, o.detector_errors, o.error_kinds,
+               o.missed_stuff});
 
           const std::string n = std::to_string(i);
           write_jpg(o.out / "color" / (n + ".jpg"), color);

@@ -34,6 +34,7 @@ struct SimulationOptions {
   int error_episode_frames = 0;
   bool detector_errors = false;  // also clutter, truncated masks, shifted borders (same header)
   unsigned error_kinds = kAllErrors;  // ErrorKind bits: the kinds of error applied
+  double missed_stuff = 0;  // share of missed things labelled as the stuff around them (else void)
 };
 
 struct SimulationSummary {

@@ -511,3 +511,56 @@ TEST_CASE(
   CHECK_THROWS_WITH(sim::parse_error_kinds("split,typo"),
                     Catch::StartsWith("unknown error kind 'typo'"));
 }
+
+TEST_CASE("a missed thing takes the stuff around it with --seg-missed-stuff, else stays void",
+          "[sequence]") {
+  const CategorySet categories = CategorySet::scannet20();
+  // A small sofa (often missed) on a wall, a chair beside it on the floor: the wall covers rows
+  // 0-79, the floor 80-119.
+  cv::Mat objects(120, 160, CV_32S, cv::Scalar(0));
+  objects.rowRange(80, 120).setTo(3);
+  objects(cv::Rect(40, 30, 12, 12)).setTo(1);
+  objects(cv::Rect(100, 70, 30, 40)).setTo(2);
+  const std::vector<int> category = {1, 6, 5, 2};  // wall, sofa, chair, floor
+  int filled = 0, voided = 0;
+  for (int f = 0; f < 200; ++f) {
+    INFO("frame " << f);
+    // Misses only, so a missed object's pixels show what the fill did.
+    auto predict = [&](double missed_stuff) {
+      Rng rng(static_cast<std::uint32_t>(f));
+      const ErrorCoherence c{0, 7, f, false, sim::kMissErrors, missed_stuff};
+      return predict_panoptic(objects, category, categories, 1.5, rng, c);
+    };
+    const PanopticImage none = predict(0.0), all = predict(1.0), half = predict(0.5);
+    auto segment_at = [](const PanopticImage& p, int v, int u) -> const PanopticSegment* {
+      const auto id = static_cast<std::uint32_t>(p.ids.at<int>(v, u));
+      for (const PanopticSegment& s : p.segments)
+        if (s.id == id) return &s;
+      return nullptr;
+    };
+    // The sofa's centre pixel: a sofa in all three, or missed in all three (the fill draws
+    // from a stream of its own).
+    const PanopticSegment* kept = segment_at(none, 36, 46);
+    if (kept) {
+      CHECK(kept->category == 6);
+      CHECK(segment_at(all, 36, 46)->category == 6);
+      REQUIRE(segment_at(half, 36, 46) != nullptr);
+      CHECK(segment_at(half, 36, 46)->category == 6);
+      continue;
+    }
+    // Missed: void without the fill, the wall's own segment with it (not the floor's).
+    const PanopticSegment* wall = segment_at(all, 10, 10);
+    REQUIRE(wall != nullptr);
+    const PanopticSegment* in = segment_at(all, 36, 46);
+    REQUIRE(in != nullptr);
+    CHECK(in->id == wall->id);
+    CHECK(!in->is_thing);
+    CHECK(in->category == 1);
+    const PanopticSegment* maybe = segment_at(half, 36, 46);
+    CHECK((maybe == nullptr || maybe->category == 1));
+    (maybe ? filled : voided)++;
+  }
+  // p = 0.5: both outcomes occur.
+  CHECK(filled > 0);
+  CHECK(voided > 0);
+}
