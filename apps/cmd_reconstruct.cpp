@@ -152,6 +152,8 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--merge-min-contact", o.merge.min_contact_share},
           {"--merge-unexcluded", o.merge.contact_unless_unexcluded},
           {"--absorb-fragments", o.absorb_fragments},
+          {"--split-share", o.split_share},
+          {"--split-min-apart", o.split_min_apart},
           {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
           {"--lap-union", association::lap_union_name(as.lap)},
           {"mapper", o.to_json()}};
@@ -580,7 +582,7 @@ void run(const ReconstructArgs& a) {
   const double loop_s = earlier_loop_s + seconds_since(t_loop);
   if (!a.frame_log.empty()) write_text_atomically(a.frame_log, frame_log);
 
-  const int absorbed = mapper.finish();
+  const Mapper::FinishCounts finished = mapper.finish();
   auto t0 = std::chrono::steady_clock::now();
   const Mesh mesh = mapper.mesh(mesh_color);
   const double mesh_ms = seconds_since(t0) * 1000;
@@ -630,7 +632,8 @@ void run(const ReconstructArgs& a) {
           // As listed in instances.json (ids that own voxels, and merged ones); every id issued.
           {"instances", listed_instances},
           {"instance_ids_issued", mapper.instances().size()},
-          {"fragments_absorbed", absorbed}}},
+          {"fragments_absorbed", finished.fragments_absorbed},
+          {"pieces_split", finished.pieces_split}}},
         {"mesh", {{"vertices", mesh.vertices.size()}, {"faces", mesh.faces.size()}}},
         {"timings_ms_per_frame",
          {{"read", read_ms * k},

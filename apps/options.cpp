@@ -104,6 +104,15 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "lap: absorb instances matched in at most this many frames after their first")
       ->check(non_negative_number())
       ->capture_default_str();
+  cmd.add_option("--split-share", base.split_share,
+                 "lap: after the last frame, give each separate 3D piece of an instance holding at "
+                 "least this share of its voxels an id of its own (0 = off)")
+      ->capture_default_str();
+  cmd.add_option("--split-min-apart", base.split_min_apart,
+                 "lap: split only instances with at least this many frames whose part lay apart "
+                 "from the detection matching them")
+      ->check(non_negative_number())
+      ->capture_default_str();
   cmd.add_option("--merge", merge, "Online merging of instances: auto (on for lap) | on | off")
       ->capture_default_str();
   cmd.add_option("--vote-weight", vote_weight,
@@ -199,6 +208,8 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
     throw std::invalid_argument("--merge-deficit must be in [0, 1)");
   if (!(o.merge.min_contact_share >= 0 && o.merge.min_contact_share <= 1))
     throw std::invalid_argument("--merge-min-contact must be in [0, 1]");
+  if (!(o.split_share >= 0 && o.split_share <= 1))
+    throw std::invalid_argument("--split-share must be in [0, 1]");
   if (merge != "auto" && merge != "on" && merge != "off")
     throw std::invalid_argument("--merge must be auto, on or off, not '" + merge + "'");
   o.merge_instances =

@@ -107,6 +107,7 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
           !evidence || evidence->detection_category[other] == evidence->detection_category[d];
       if (other == d || matched[other] != best || !same_category) continue;
       parted[best] = 1;
+      result.parts.push_back({d, other});
       const bool seen_whole =
           evidence &&
           history(evidence->target_whole_frames, best) >

@@ -44,6 +44,7 @@
 #include <cstdint>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "association/contingency.h"
@@ -108,6 +109,9 @@ struct AssociationResult {
   int new_instances = 0;           // detections needing a new id
   // kLap: targets matched whole this frame, and targets with a part (step 3), sorted.
   std::vector<std::int32_t> whole_targets, parted_targets;
+  // kLap: each part found in step 3 as (the part's detection, the detection that matched its
+  // target), by part.
+  std::vector<std::pair<int, int>> parts;
 };
 
 // threshold(d) * multiplier of the Hungarian policy, for a detection with `candidates` candidate

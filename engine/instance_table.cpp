@@ -19,6 +19,18 @@ std::int32_t InstanceTable::add(bool is_thing, int frame) {
 
 std::int32_t InstanceTable::create_thing(int frame) { return add(true, frame); }
 
+std::int32_t InstanceTable::split_off(std::int32_t id) {
+  const InstanceRecord source = records_.at(id - 1);
+  const std::int32_t piece = add(true, source.first_frame);
+  InstanceRecord& r = records_.back();
+  r.class_votes = source.class_votes;
+  r.last_frame = source.last_frame;
+  r.whole_frames = source.whole_frames;
+  r.parted_frames = source.parted_frames;
+  r.apart_part_frames = source.apart_part_frames;
+  return piece;
+}
+
 std::int32_t InstanceTable::stuff_id(int category, int frame) {
   auto it = stuff_ids_.find(category);
   if (it != stuff_ids_.end()) return it->second;
@@ -42,6 +54,8 @@ void InstanceTable::count_seen(std::int32_t id, bool whole) {
   InstanceRecord& r = records_.at(id - 1);
   ++(whole ? r.whole_frames : r.parted_frames);
 }
+
+void InstanceTable::count_apart_part(std::int32_t id) { ++records_.at(id - 1).apart_part_frames; }
 
 void InstanceTable::set_voxel_counts(const std::vector<std::int64_t>& counts) {
   for (InstanceRecord& r : records_)
@@ -68,6 +82,7 @@ void InstanceTable::merge(std::int32_t from, std::int32_t into) {
   f.voxels = 0;
   t.whole_frames += f.whole_frames;
   t.parted_frames += f.parted_frames;
+  t.apart_part_frames += f.apart_part_frames;
   t.first_frame = std::min(t.first_frame, f.first_frame);
   t.last_frame = std::max(t.last_frame, f.last_frame);
   f.merged_into = into;
@@ -138,7 +153,8 @@ nlohmann::json InstanceTable::to_json(double threshold, bool owners_only) const 
                            {"last_frame", r.last_frame},
                            {"voxels", r.voxels},
                            {"whole_frames", r.whole_frames},
-                           {"parted_frames", r.parted_frames}};
+                           {"parted_frames", r.parted_frames},
+                           {"apart_part_frames", r.apart_part_frames}};
     if (r.merged_into != 0) item["merged_into"] = r.merged_into;
     list.push_back(item);
   }
@@ -166,6 +182,7 @@ InstanceTable InstanceTable::from_json(const nlohmann::json& j, const std::strin
       r.merged_into = item.value("merged_into", std::int32_t{0});
       r.whole_frames = item.value("whole_frames", 0);
       r.parted_frames = item.value("parted_frames", 0);
+      r.apart_part_frames = item.value("apart_part_frames", 0);
       if (r.merged_into < 0 || r.merged_into == id ||
           r.merged_into > static_cast<std::int32_t>(j.at("instances").size()))
         throw InputError(source, "instance " + std::to_string(id) + " merged into an invalid id");

@@ -19,6 +19,7 @@ struct InstanceRecord {
   std::int64_t voxels = 0;       // map voxels holding this id (kept up to date by the Mapper)
   std::int32_t merged_into = 0;  // the id that absorbed this one (0 = not merged)
   int whole_frames = 0, parted_frames = 0;  // frames matched whole / with a part (gated LAP)
+  int apart_part_frames = 0;  // of the parted frames, those whose part touched the match nowhere
 };
 
 // Per pair of thing ids: frames where one detection covered both, where two held them, where
@@ -32,12 +33,16 @@ class InstanceTable {
  public:
   // A fresh thing id.
   std::int32_t create_thing(int frame);
+  // A fresh thing id with the votes, frames and counts of thing `id` (no voxels, no pairs).
+  std::int32_t split_off(std::int32_t id);
   // The persistent id of a stuff class, created on first use.
   std::int32_t stuff_id(int category, int frame);
   // Adds `votes` for `category` to instance `id` and marks it seen in `frame`.
   void vote(std::int32_t id, int category, double votes, int frame);
   // Counts one frame in which `id` was matched whole (or with a part).
   void count_seen(std::int32_t id, bool whole);
+  // Counts one parted frame of `id` whose part shared no voxel face with the detection matching it.
+  void count_apart_part(std::int32_t id);
   // Adds `delta` to the voxel count of `id` (ids outside the table are ignored).
   void add_voxels(std::int32_t id, std::int64_t delta);
   // Replaces every voxel count: counts[id] (missing entries = 0).

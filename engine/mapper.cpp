@@ -7,9 +7,11 @@
 #include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <stdexcept>
 
 #include "engine/detection_filter.h"
+#include "engine/instance_pieces.h"
 #include "engine/integrator.h"
 #include "engine/point_integrator.h"
 #include "engine/preprocess.h"
@@ -83,6 +85,8 @@ nlohmann::json MapperOptions::to_json() const {
           {"merge_unexcluded", merge.contact_unless_unexcluded},
           {"absorb_fragments", absorb_fragments},
           {"fragment_frames", fragment_frames},
+          {"split_share", split_share},
+          {"split_min_apart", split_min_apart},
           {"vote_weight", tsdf_vote_weight ? "tsdf" : "one"},
           {"label_band", label_band},
           {"min_segment_pixels", min_segment_pixels},
@@ -254,6 +258,23 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
       association::associate(pass1.contingency, o.association, &evidence);
   for (std::int32_t id : matched.whole_targets) m.instances.count_seen(id, true);
   for (std::int32_t id : matched.parted_targets) m.instances.count_seen(id, false);
+  if (!matched.parts.empty()) {
+    // A part that touches the detection matching its target nowhere: evidence that the target
+    // holds two objects, which split_pieces() acts on.
+    std::vector<int> segment_of_detection(labels.num_detections, -1);
+    for (std::size_t s = 0; s < segments.size(); ++s)
+      if (labels.detection_of_segment[s] >= 0)
+        segment_of_detection[labels.detection_of_segment[s]] = static_cast<int>(s);
+    std::vector<std::pair<int, int>> pairs;
+    for (const auto& [part, host] : matched.parts)
+      pairs.push_back({segment_of_detection[part], segment_of_detection[host]});
+    const std::vector<std::int64_t> contacts =
+        segment_contacts(leaves, pass1.voxel_segment, pass1.labelled, pairs);
+    std::set<std::int32_t> apart;  // once per target and frame
+    for (std::size_t k = 0; k < pairs.size(); ++k)
+      if (contacts[k] == 0) apart.insert(matched.instance_for_detection[matched.parts[k].second]);
+    for (std::int32_t id : apart) m.instances.count_apart_part(id);
+  }
   std::vector<std::int32_t> instance_of_segment(segments.size(), 0);
   // The id each detection carries: its match, or the id created for it below.
   std::vector<std::int32_t> carried = matched.instance_for_detection;
@@ -350,7 +371,31 @@ int Mapper::absorb_fragments() {
   return static_cast<int>(host.size());
 }
 
-int Mapper::finish() { return impl_->options.absorb_fragments ? absorb_fragments() : 0; }
+int Mapper::split_pieces() {
+  Impl& m = *impl_;
+  if (m.options.association.method != association::Method::kLap || m.options.split_share <= 0)
+    return 0;
+  std::vector<char> split(m.instances.size() + 1, 0);
+  for (const InstanceRecord& r : m.instances.records())
+    split[r.id] = r.is_thing && r.merged_into == 0 && r.voxels > 0 &&
+                  r.apart_part_frames >= m.options.split_min_apart;
+  const std::vector<SplitPiece> pieces =
+      split_disconnected_instances(m.grids, split, m.options.split_share,
+                                   [&m](std::int32_t id) { return m.instances.split_off(id); });
+  for (const SplitPiece& p : pieces) {
+    m.instances.add_voxels(p.from, -p.voxels);
+    m.instances.add_voxels(p.into, p.voxels);
+    m.extent(p.into).expand(p.origins);
+  }
+  return static_cast<int>(pieces.size());
+}
+
+Mapper::FinishCounts Mapper::finish() {
+  FinishCounts counts;
+  if (impl_->options.absorb_fragments) counts.fragments_absorbed = absorb_fragments();
+  counts.pieces_split = split_pieces();
+  return counts;
+}
 
 const MapperOptions& Mapper::options() const { return impl_->options; }
 const InstanceTable& Mapper::instances() const { return impl_->instances; }

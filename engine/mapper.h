@@ -51,6 +51,11 @@ struct MapperOptions {
   bool merge_instances = true;
   bool absorb_fragments = true;  // gated LAP: finish() runs absorb_fragments()
   int fragment_frames = 2;       // absorb: matched in at most this many frames after its first
+  // Gated LAP: finish() gives each separate piece of an id holding at least this share of its
+  // voxels an id of its own (0 = off), for ids with at least split_min_apart frames whose part
+  // touched the detection matching the id nowhere.
+  double split_share = 0.2;
+  int split_min_apart = 2;
   association::MergeOptions merge;
   int min_segment_pixels =
       25;  // full-resolution pixels (counted as pixels x scale^2 after scaling)
@@ -112,9 +117,20 @@ class Mapper {
   // class that its voxels touch most (face contacts, ties to the lower id); a fragment touching
   // none stays. Returns how many.
   int absorb_fragments();
-  // After the last frame: absorb_fragments() when options().absorb_fragments; returns how many.
-  // reconstruct and the Python module's finish() call it before writing the mesh and map.
-  int finish();
+  // Gated LAP only (0 elsewhere, or with options().split_share 0): an id whose voxels lie in
+  // separate pieces (26-connected sets), and that frames matched with a part lying apart (a second
+  // detection of its class inside it, sharing no voxel face with the detection matching it) at
+  // least options().split_min_apart times, held two objects, mostly since one merged detection
+  // gave them one id: each piece but the largest holding at least options().split_share of its
+  // voxels takes a new id with the same votes and frames. Returns how many pieces.
+  int split_pieces();
+  // After the last frame: absorb_fragments() when options().absorb_fragments, then
+  // split_pieces(); what each did. reconstruct and the Python module's finish() call it before
+  // writing the mesh and map.
+  struct FinishCounts {
+    int fragments_absorbed = 0, pieces_split = 0;
+  };
+  FinishCounts finish();
 
   // Mesh of the observed surface: vertex colour by `color`, instance ids, labels (instance class).
   Mesh mesh(MeshColor color = MeshColor::kRgb) const;

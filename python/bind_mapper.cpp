@@ -245,13 +245,22 @@ void bind_mapper(py::module_& m) {
       .def(
           "finish",
           [](MapperHandle& self) {
-            py::gil_scoped_release unlocked;
-            const std::lock_guard<std::mutex> guard(self.lock);
-            return self.mapper.finish();
+            Mapper::FinishCounts counts;
+            {
+              py::gil_scoped_release unlocked;
+              const std::lock_guard<std::mutex> guard(self.lock);
+              counts = self.mapper.finish();
+            }
+            py::dict out;
+            out["fragments_absorbed"] = counts.fragments_absorbed;
+            out["pieces_split"] = counts.pieces_split;
+            return out;
           },
-          "After the last frame, as reconstruct does: with absorb_fragments (lap), each instance "
-          "at most fragment_frames (2) later frames matched joins the instance of its class it "
-          "touches most. Returns how many")
+          "After the last frame, as reconstruct does: with lap, each instance at most "
+          "fragment_frames (2) later frames matched joins the instance of its class it touches "
+          "most (absorb_fragments), then each separate piece of an instance matched in parts "
+          "holding at least split_share of its voxels takes an id of its own. Returns "
+          "{'fragments_absorbed': n, 'pieces_split': m}")
       .def(
           "instances",
           [](const MapperHandle& self) {

@@ -2,7 +2,8 @@
 // (so they got two ids, of one class or two) and then seen whole ends with one id holding the
 // summed votes; the merge is recorded and the result is the same for 1 and 2 threads. After the
 // last frame, a fragment that at most --fragment-frames later frames matched joins the instance
-// of its class it touches.
+// of its class it touches, and an id whose voxels lie in separate pieces gives each large piece an
+// id of its own.
 #include <tbb/global_control.h>
 #include <unistd.h>
 
@@ -10,6 +11,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "engine/instance_pieces.h"
 #include "engine/integrator.h"
 #include "engine/mapper.h"
 #include "grids/map_file.h"
@@ -441,4 +443,159 @@ TEST_CASE("the parts of a split object that join their instance vote once a fram
   CHECK(sofa->whole_frames == 9);
   CHECK(sofa->parted_frames == 2);
   CHECK(sofa->class_votes == std::map<int, double>{{kSofa, 12.0}});
+}
+
+TEST_CASE("segment contacts count face neighbours of two segments, across leaf borders",
+          "[panoptic][split]") {
+  MapSettings settings;
+  settings.with_color = false;
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    MapGrids grids = MapGrids::create(settings);
+    const std::vector<LeafSet> leaves = grids.touch_leaves({{0, 0, 0}, {8, 0, 0}});
+    SegmentBuffer segment(2 * 512, -1);
+    LabelledMasks labelled(2 * kMaskWords, 0);
+    auto show = [&](std::size_t leaf, int x, int y, int z, int s) {
+      const int n = (x << 6) | (y << 3) | z;
+      segment[leaf * 512 + n] = s;
+      labelled[leaf * kMaskWords + (n >> 6)] |= std::uint64_t{1} << (n & 63);
+    };
+    // Segment 0 at (7,0,0) and (7,1,0); segment 1 at (8,0,0) (the next leaf) and (6,1,0);
+    // segment 2 at (3,3,3); (6,0,0) holds segment 1 in the buffer but is not labelled.
+    show(0, 7, 0, 0, 0);
+    show(0, 7, 1, 0, 0);
+    show(1, 0, 0, 0, 1);
+    show(0, 6, 1, 0, 1);
+    show(0, 3, 3, 3, 2);
+    segment[(6 << 6) | 0] = 1;
+    // (7,0,0)-(8,0,0) across the border, (7,1,0)-(6,1,0) inside the leaf.
+    CHECK(segment_contacts(leaves, segment, labelled, {{0, 1}, {1, 0}, {0, 2}, {2, 1}}) ==
+          std::vector<std::int64_t>{2, 2, 0, 0});
+    CHECK(segment_contacts(leaves, segment, labelled, {}).empty());
+  }
+}
+
+TEST_CASE("an id's separate 3D pieces take ids of their own; touching voxels stay one piece",
+          "[panoptic][split]") {
+  MapSettings settings;
+  settings.with_color = false;
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    MapGrids grids = MapGrids::create(settings);
+    auto& ids = grids.instance->tree();
+    // Id 5: a 3^3 cube at the origin plus one voxel touching its corner (28 voxels, one piece by
+    // 26-connectivity); a 2 x 2 x 2 block across the leaf border x = 8 (8 voxels, a second
+    // piece); a lone voxel (a third piece of 1). Id 6: two lone voxels, not flagged.
+    for (int x = 0; x < 3; ++x)
+      for (int y = 0; y < 3; ++y)
+        for (int z = 0; z < 3; ++z) ids.setValue({x, y, z}, 5);
+    ids.setValue({3, 3, 3}, 5);
+    for (int x = 7; x < 9; ++x)
+      for (int y = 0; y < 2; ++y)
+        for (int z = 0; z < 2; ++z) ids.setValue({x, y, z}, 5);
+    ids.setValue({20, 20, 20}, 5);
+    ids.setValue({-10, 0, 0}, 6);
+    ids.setValue({-20, 0, 0}, 6);
+    std::vector<char> of(7, 0);
+    of[5] = 1;
+    std::int32_t next = 100;
+    const auto issue = [&next](std::int32_t) { return next++; };
+    // The block holds 8 of 37 voxels (0.216): under a share of 0.25 nothing moves.
+    CHECK(split_disconnected_instances(grids, of, 0.25, issue).empty());
+    CHECK(next == 100);
+    const std::vector<SplitPiece> moved = split_disconnected_instances(grids, of, 0.2, issue);
+    REQUIRE(moved.size() == 1);
+    CHECK(moved[0].from == 5);
+    CHECK(moved[0].into == 100);
+    CHECK(moved[0].voxels == 8);
+    CHECK(moved[0].origins == openvdb::CoordBBox({0, 0, 0}, {8, 0, 0}));
+    CHECK(ids.getValue({7, 1, 1}) == 100);
+    CHECK(ids.getValue({8, 0, 0}) == 100);
+    CHECK(ids.getValue({3, 3, 3}) == 5);
+    CHECK(ids.getValue({20, 20, 20}) == 5);  // 1 voxel: under the share, stays
+    CHECK(ids.getValue({-20, 0, 0}) == 6);
+    CHECK_THROWS_AS(split_disconnected_instances(grids, of, 0.0, issue), std::invalid_argument);
+  }
+}
+
+TEST_CASE("two chairs one merged detection gave one id are split after the last frame",
+          "[panoptic][split]") {
+  // run_pair's two chair-sized boxes 0.3 m apart before a wall. Frames 0-4: one detection covers
+  // both (one id is born for the pair); frames 5-13: each chair is its own detection, so that id
+  // is matched in parts. The votes cannot part them (the merged frames gave both chairs' voxels
+  // the pair's id, and each new id of the second chair holds only what was unlabelled), so the
+  // pair's id ends with two separate pieces.
+  const std::vector<Primitive> scene{{Primitive::kBox, {-0.45, -0.25, 1.5}, {-0.15, 0.25, 1.8}, 1},
+                                     {Primitive::kBox, {0.15, -0.25, 1.5}, {0.45, 0.25, 1.8}, 2},
+                                     {Primitive::kPlane, {0, 0, 2.1}, {0, 0, -1}, 3}};
+  const Eigen::Vector3d left(-0.3, 0, 1.5), right(0.3, 0, 1.5);
+  const auto run = [&](double split_share, int threads) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    MapperOptions o = panoptic_options();
+    o.split_share = split_share;
+    Mapper mapper(o);
+    for (int i = 0; i < 14; ++i) {
+      std::vector<Labelled> labelled{{1, thing(kChair)}, {3, stuff(kWall)}};
+      if (i >= 5) labelled.push_back({2, thing(kChair)});
+      integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, labelled,
+                         [i](cv::Mat& index, const cv::Mat& ids) {
+                           if (i < 5) index.setTo(0, ids == 2);
+                         });
+    }
+    const Mapper::FinishCounts counts = mapper.finish();
+    return std::make_pair(counts, std::move(mapper));
+  };
+  {
+    const auto [counts, mapper] = run(0.0, 2);
+    CHECK(counts.pieces_split == 0);
+    CHECK(mapper.sample(left).instance == mapper.sample(right).instance);
+  }
+  const auto [counts, mapper] = run(0.2, 2);
+  CHECK(counts.pieces_split == 1);
+  const std::int32_t a = mapper.sample(left).instance, b = mapper.sample(right).instance;
+  // Both ids carry the pair's history: frames 5-13 found the second chair as a part lying apart.
+  CHECK(mapper.instances().find(a)->apart_part_frames >= 2);
+  CHECK(mapper.instances().find(b)->apart_part_frames ==
+        mapper.instances().find(a)->apart_part_frames);
+  CHECK(a != 0);
+  CHECK(b != 0);
+  CHECK(a != b);
+  CHECK(mapper.instances().class_of(a, 0.45) == kChair);
+  CHECK(mapper.instances().class_of(b, 0.45) == kChair);
+  // The voxel counts the split kept equal a recount from the grid (loading recounts), and one
+  // thread gives the same map.
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("pvdb_split_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  mapper.save(dir / "two.vdb");
+  CHECK(Mapper::load(dir / "two.vdb").instances_json() == mapper.instances_json());
+  const auto [one_counts, one] = run(0.2, 1);
+  CHECK(one_counts.pieces_split == 1);
+  CHECK(one.instances().to_json(0.45).dump() == mapper.instances().to_json(0.45).dump());
+  one.save(dir / "one.vdb");
+  pvdb::testing::require_same_grids(load_map(dir / "one.vdb").grids,
+                                    load_map(dir / "two.vdb").grids);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("a part that touches the detection matching its target is not evidence of two objects",
+          "[panoptic][split]") {
+  // A sofa seen whole for 6 frames, then split by the segmenter at column 80 for 4: the right
+  // half is a part of the sofa's id each time, and shares its boundary with the left half.
+  const std::vector<Primitive> scene{{Primitive::kBox, {-0.4, -0.25, 1.5}, {0.4, 0.25, 1.8}, 1}};
+  Mapper mapper(panoptic_options());
+  for (int i = 0; i < 10; ++i) {
+    std::vector<Labelled> labelled{{1, thing(kSofa)}};
+    if (i >= 6) labelled.push_back({-1, thing(kSofa)});
+    integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, labelled,
+                       [i](cv::Mat& index, const cv::Mat&) {
+                         cv::Mat right = index.colRange(80, index.cols);
+                         if (i >= 6) right.setTo(1, right == 0);
+                       });
+  }
+  const InstanceRecord* sofa = mapper.instances().find(mapper.sample({-0.2, 0, 1.5}).instance);
+  REQUIRE(sofa != nullptr);
+  CHECK(sofa->parted_frames == 4);
+  CHECK(sofa->apart_part_frames == 0);
+  CHECK(mapper.sample({0.2, 0, 1.5}).instance == sofa->id);
 }

@@ -83,6 +83,12 @@ def test_a_plane_meshes_at_its_distance():
     assert len(mapper.stats) == 3
 
 
+def test_finish_reports_what_it_did():
+    mapper = panopticvdb.Mapper(voxel_size=0.05, no_color=True)
+    mapper.integrate(plane_depth(1.5), K, np.eye(4))
+    assert mapper.finish() == {"fragments_absorbed": 0, "pieces_split": 0}
+
+
 def test_uint16_depth_with_scale_equals_metres():
     depth_mm = np.full((120, 160), 1500, dtype=np.uint16)
     a = panopticvdb.Mapper(voxel_size=0.05)
