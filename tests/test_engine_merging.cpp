@@ -442,6 +442,9 @@ TEST_CASE("the parts of a split object that join their instance vote once a fram
   CHECK(mapper.instances().size() == 1);
   CHECK(sofa->whole_frames == 9);
   CHECK(sofa->parted_frames == 2);
+  // Each part shares its boundary with the left half: no frame saw a part lying apart, which
+  // is what the piece split (below) waits for.
+  CHECK(sofa->apart_part_frames == 0);
   CHECK(sofa->class_votes == std::map<int, double>{{kSofa, 12.0}});
 }
 
@@ -576,26 +579,4 @@ TEST_CASE("two chairs one merged detection gave one id are split after the last 
   pvdb::testing::require_same_grids(load_map(dir / "one.vdb").grids,
                                     load_map(dir / "two.vdb").grids);
   std::filesystem::remove_all(dir);
-}
-
-TEST_CASE("a part that touches the detection matching its target is not evidence of two objects",
-          "[panoptic][split]") {
-  // A sofa seen whole for 6 frames, then split by the segmenter at column 80 for 4: the right
-  // half is a part of the sofa's id each time, and shares its boundary with the left half.
-  const std::vector<Primitive> scene{{Primitive::kBox, {-0.4, -0.25, 1.5}, {0.4, 0.25, 1.8}, 1}};
-  Mapper mapper(panoptic_options());
-  for (int i = 0; i < 10; ++i) {
-    std::vector<Labelled> labelled{{1, thing(kSofa)}};
-    if (i >= 6) labelled.push_back({-1, thing(kSofa)});
-    integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, labelled,
-                       [i](cv::Mat& index, const cv::Mat&) {
-                         cv::Mat right = index.colRange(80, index.cols);
-                         if (i >= 6) right.setTo(1, right == 0);
-                       });
-  }
-  const InstanceRecord* sofa = mapper.instances().find(mapper.sample({-0.2, 0, 1.5}).instance);
-  REQUIRE(sofa != nullptr);
-  CHECK(sofa->parted_frames == 4);
-  CHECK(sofa->apart_part_frames == 0);
-  CHECK(mapper.sample({0.2, 0, 1.5}).instance == sofa->id);
 }
