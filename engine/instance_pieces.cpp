@@ -15,8 +15,6 @@ namespace pvdb {
 
 namespace {
 
-using Leaf = openvdb::Int32Tree::LeafNodeType;
-
 // A voxel holding a flagged id.
 struct VoxelKey {
   std::int32_t id;
@@ -54,10 +52,10 @@ std::vector<std::int64_t> segment_contacts(const std::vector<LeafSet>& leaves,
   std::vector<std::vector<std::pair<std::size_t, int>>> wanted(static_cast<std::size_t>(last + 1));
   for (std::size_t p = 0; p < pairs.size(); ++p)
     if (pairs[p].first >= 0) wanted[pairs[p].first].push_back({p, pairs[p].second});
-  std::unordered_map<std::uint64_t, std::size_t> leaf_at;  // leaf origin -> index
-  auto key = [](const openvdb::Coord& o) {
-    const auto field = [](int v) { return static_cast<std::uint64_t>(v / kLeafDim) & 0x1FFFFF; };
-    return (field(o.x()) << 42) | (field(o.y()) << 21) | field(o.z());
+  std::unordered_map<std::uint64_t, std::size_t> leaf_at;  // cell_key of a leaf -> index
+  auto key = [](const openvdb::Coord& origin) {
+    return detail::cell_key(
+        openvdb::Coord(origin.x() / kLeafDim, origin.y() / kLeafDim, origin.z() / kLeafDim));
   };
   for (std::size_t li = 0; li < leaves.size(); ++li)
     leaf_at.emplace(key(leaves[li].tsdf->origin()), li);
@@ -149,16 +147,14 @@ std::vector<SplitPiece> split_disconnected_instances(
     }
   }
   if (moved.empty()) return moved;
-  for (auto leaf = grids.instance->tree().beginLeaf(); leaf; ++leaf)
-    for (auto v = leaf->beginValueOn(); v; ++v) {
-      if (!flagged(*v)) continue;
-      const auto found = index.find({*v, v.getCoord()});
-      const auto it = moved_root.find(root_of(parent, found->second));
-      if (it == moved_root.end()) continue;
-      SplitPiece& piece = moved[it->second];
-      v.setValue(piece.into);
-      piece.origins.expand(leaf->origin());
-    }
+  auto accessor = grids.instance->getAccessor();
+  for (std::size_t i = 0; i < voxels.size(); ++i) {
+    const auto it = moved_root.find(root_of(parent, i));
+    if (it == moved_root.end()) continue;
+    SplitPiece& piece = moved[it->second];
+    accessor.setValueOnly(voxels[i].ijk, piece.into);
+    piece.origins.expand(voxels[i].ijk & ~(detail::kLeafDim - 1));
+  }
   return moved;
 }
 
