@@ -566,7 +566,8 @@ TEST_CASE("reconstruct: the gated LAP's options are checked") {
        {"--class-weight 1.5", "--birth-iou -0.1", "--birth-iou 1", "--containment -1",
         "--merge sometimes", "--vote-weight two", "--lap-union some", "--association Lap",
         "--preset paper", "--merge-apart-ratio -1", "--merge-min-together 0", "--merge-min-age -1",
-        "--merge-deficit 1", "--merge-deficit -0.5"}) {
+        "--merge-deficit 1", "--merge-deficit -0.5", "--split-share 1.5", "--split-share -0.1",
+        "--split-min-apart -1"}) {
     INFO(bad);
     const fs::path out = fresh_dir("cli_bad_lap");
     const CommandResult r = cli("reconstruct --sequence " + q(room()) + " --out " + q(out) +
@@ -592,7 +593,11 @@ TEST_CASE("number options out of range name the option in one short line") {
       {"evaluate --gt g --label-map l --scene s --prediction p --max-distance -0.1",
        "--max-distance: must be a non-negative number, not -0.1\n"},
       {"simulate --out o --seg-error-episodes -2",
-       "--seg-error-episodes: must be a non-negative number, not -2\n"}};
+       "--seg-error-episodes: must be a non-negative number, not -2\n"},
+      {"reconstruct --sequence s --out o --split-min-apart -1",
+       "--split-min-apart: must be a non-negative number, not -1\n"},
+      {"simulate --out o --seg-missed-stuff 1.5",
+       "--seg-missed-stuff: Value 1.5 not in range 0.000000 to 1.000000\n"}};
   int n = 0;
   for (const auto& [args, message] : cases) {
     INFO(args);
