@@ -87,6 +87,10 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "merging: covered-together frames must reach this many times the frames the two "
                  "instances were matched apart")
       ->capture_default_str();
+  cmd.add_option("--merge-count-touching", base.merge.count_touching_apart,
+                 "merging: count the frames apart whose two detections touched (shared a voxel "
+                 "face) against a merge too (false: a split's touching pieces do not)")
+      ->capture_default_str();
   cmd.add_option("--merge-min-contact", base.merge.min_contact_share,
                  "merging: share of the smaller instance's face contacts with other instances "
                  "that must be with the larger one (0 = off)")
@@ -103,6 +107,10 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
   cmd.add_option("--fragment-frames", base.fragment_frames,
                  "lap: absorb instances matched in at most this many frames after their first")
       ->check(non_negative_number())
+      ->capture_default_str();
+  cmd.add_option("--fragment-inside", base.fragment_inside,
+                 "lap: a fragment born from a detection with at least this share of its voxels on "
+                 "one instance is absorbed into that one whatever its class (0 = same class only)")
       ->capture_default_str();
   cmd.add_option("--split-share", base.split_share,
                  "lap: after the last frame, give each separate 3D piece of an instance holding at "
@@ -208,6 +216,8 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
     throw std::invalid_argument("--merge-deficit must be in [0, 1)");
   if (!(o.merge.min_contact_share >= 0 && o.merge.min_contact_share <= 1))
     throw std::invalid_argument("--merge-min-contact must be in [0, 1]");
+  if (!(o.fragment_inside >= 0 && o.fragment_inside <= 1))
+    throw std::invalid_argument("--fragment-inside must be in [0, 1]");
   if (!(o.split_share >= 0 && o.split_share <= 1))
     throw std::invalid_argument("--split-share must be in [0, 1]");
   if (merge != "auto" && merge != "on" && merge != "off")

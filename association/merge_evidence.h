@@ -23,6 +23,11 @@ struct MergeOptions {
   std::int64_t min_voxels = 10;
   int min_together = 3;          // frames with one detection covering both, at least
   double apart_ratio = 1.5;      // together must reach apart_ratio x the frames seen apart
+  // ... counting the frames apart whose two detections touched (shared a voxel face) too. Off,
+  // they do not count: a segmenter's split of one object touches along the cut, which on LiDAR
+  // streets (cars split in two, 0.5 m gaps between cars) sets split halves apart from two
+  // objects, but in rooms two objects side by side touch as well (the engine measures it).
+  bool count_touching_apart = true;
   // Each id must have been matched in at least this many frames: a young id is more often the
   // start of a separation (an object leaving a map instance that held two) than a duplicate.
   int min_matched_frames = 4;

@@ -57,6 +57,10 @@ void InstanceTable::count_seen(std::int32_t id, bool whole) {
 
 void InstanceTable::count_apart_part(std::int32_t id) { ++records_.at(id - 1).apart_part_frames; }
 
+void InstanceTable::set_born_inside(std::int32_t id, std::int32_t host) {
+  records_.at(id - 1).born_inside = host;
+}
+
 void InstanceTable::set_voxel_counts(const std::vector<std::int64_t>& counts) {
   for (InstanceRecord& r : records_)
     r.voxels = static_cast<std::size_t>(r.id) < counts.size() ? counts[r.id] : 0;
@@ -72,6 +76,10 @@ void InstanceTable::count_together(std::int32_t a, std::int32_t b, bool carried)
 void InstanceTable::count_apart(std::int32_t a, std::int32_t b) { ++pairs_[{a, b}].apart; }
 
 void InstanceTable::count_excluded(std::int32_t a, std::int32_t b) { ++pairs_[{a, b}].excluded; }
+
+void InstanceTable::count_apart_touching(std::int32_t a, std::int32_t b) {
+  ++pairs_[{a, b}].apart_touching;
+}
 
 void InstanceTable::merge(std::int32_t from, std::int32_t into) {
   InstanceRecord& f = records_.at(from - 1);
@@ -110,6 +118,7 @@ void InstanceTable::merge(std::int32_t from, std::int32_t into) {
     c.apart = std::max(c.apart, counts.apart);
     c.excluded = std::max(c.excluded, counts.excluded);
     c.together_carried = std::max(c.together_carried, counts.together_carried);
+    c.apart_touching = std::max(c.apart_touching, counts.apart_touching);
     if (c.together > 0) together_.insert(p);
   }
 }
@@ -134,6 +143,13 @@ bool InstanceTable::is_thing(std::int32_t id) const {
   return r && r->is_thing;
 }
 
+std::int32_t InstanceTable::surviving(std::int32_t id) const {
+  // merge() only ever moves an id into an unmerged one, so the chain ends.
+  for (const InstanceRecord* r = find(id); r && r->merged_into != 0; r = find(id))
+    id = r->merged_into;
+  return id;
+}
+
 const InstanceRecord* InstanceTable::find(std::int32_t id) const {
   if (id <= 0 || id > static_cast<std::int32_t>(records_.size())) return nullptr;
   return &records_[id - 1];
@@ -156,12 +172,13 @@ nlohmann::json InstanceTable::to_json(double threshold, bool owners_only) const 
                            {"parted_frames", r.parted_frames},
                            {"apart_part_frames", r.apart_part_frames}};
     if (r.merged_into != 0) item["merged_into"] = r.merged_into;
+    if (r.born_inside != 0) item["born_inside"] = r.born_inside;
     list.push_back(item);
   }
   nlohmann::json pairs = nlohmann::json::array();
   for (const auto& [pair, counts] : pairs_)
     pairs.push_back({pair.first, pair.second, counts.together, counts.apart, counts.excluded,
-                     counts.together_carried});
+                     counts.together_carried, counts.apart_touching});
   return {{"class_threshold", threshold}, {"instances", list}, {"pairs", pairs}};
 }
 
@@ -186,6 +203,10 @@ InstanceTable InstanceTable::from_json(const nlohmann::json& j, const std::strin
       if (r.merged_into < 0 || r.merged_into == id ||
           r.merged_into > static_cast<std::int32_t>(j.at("instances").size()))
         throw InputError(source, "instance " + std::to_string(id) + " merged into an invalid id");
+      r.born_inside = item.value("born_inside", std::int32_t{0});
+      if (r.born_inside < 0 || r.born_inside == id ||
+          r.born_inside > static_cast<std::int32_t>(j.at("instances").size()))
+        throw InputError(source, "instance " + std::to_string(id) + " born inside an invalid id");
       if (!thing) {
         if (r.class_votes.size() != 1) throw InputError(source, "a stuff instance needs one class");
         table.stuff_ids_[r.class_votes.begin()->first] = id;
@@ -195,10 +216,10 @@ InstanceTable InstanceTable::from_json(const nlohmann::json& j, const std::strin
       const auto a = p.at(0).get<std::int32_t>(), b = p.at(1).get<std::int32_t>();
       if (!(a > 0 && a < b && b <= static_cast<std::int32_t>(table.records_.size())))
         throw InputError(source, "malformed instance table: pair of ids out of range");
-      // Tables written before exclusions were counted hold four entries.
-      table.pairs_[{a, b}] = {p.at(2).get<int>(), p.at(3).get<int>(),
-                              p.size() > 4 ? p.at(4).get<int>() : 0,
-                              p.size() > 5 ? p.at(5).get<int>() : 0};
+      // Tables written before exclusions (touching frames) were counted hold four (six) entries.
+      table.pairs_[{a, b}] = {
+          p.at(2).get<int>(), p.at(3).get<int>(), p.size() > 4 ? p.at(4).get<int>() : 0,
+          p.size() > 5 ? p.at(5).get<int>() : 0, p.size() > 6 ? p.at(6).get<int>() : 0};
       if (p.at(2).get<int>() > 0) table.together_.insert({a, b});
     }
   } catch (const nlohmann::json::exception& e) {

@@ -81,10 +81,12 @@ nlohmann::json MapperOptions::to_json() const {
           {"merge_min_age", merge.min_age_frames},
           {"merge_min_together", merge.min_together},
           {"merge_apart_ratio", merge.apart_ratio},
+          {"merge_count_touching", merge.count_touching_apart},
           {"merge_min_contact", merge.min_contact_share},
           {"merge_unexcluded", merge.contact_unless_unexcluded},
           {"absorb_fragments", absorb_fragments},
           {"fragment_frames", fragment_frames},
+          {"fragment_inside", fragment_inside},
           {"split_share", split_share},
           {"split_min_apart", split_min_apart},
           {"vote_weight", tsdf_vote_weight ? "tsdf" : "one"},
@@ -156,16 +158,56 @@ struct Mapper::Impl {
 
 namespace {
 
+// Of this frame's pairs matched apart, those already covered together in some frame (the only
+// ones a merge can follow) whose detections share a voxel face: counted on the pair. One pass
+// over the frame's labelled voxels, only in frames with such a pair.
+void count_touching_apart(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
+                          const IntegrationResult& pass1, const std::vector<std::int32_t>& carried,
+                          const std::vector<int>& segment_of_detection,
+                          const std::vector<association::IdPair>& apart) {
+  std::vector<association::IdPair> watched;
+  for (const association::IdPair& pair : apart)
+    if (m.instances.together_pairs().count(pair)) watched.push_back(pair);
+  if (watched.empty()) return;
+  // The segments carrying each watched id (a part carries its host's id too).
+  std::map<std::int32_t, std::vector<int>> segments_of;
+  for (const auto& [a, b] : watched) segments_of[a], segments_of[b];
+  for (std::size_t d = 0; d < carried.size(); ++d) {
+    const auto it = segments_of.find(carried[d]);
+    if (it != segments_of.end() && segment_of_detection[d] >= 0)
+      it->second.push_back(segment_of_detection[d]);
+  }
+  std::vector<std::pair<int, int>> pairs;
+  std::vector<std::size_t> pair_of;  // index into watched
+  for (std::size_t k = 0; k < watched.size(); ++k)
+    for (int sa : segments_of[watched[k].first])
+      for (int sb : segments_of[watched[k].second]) {
+        pairs.push_back({sa, sb});
+        pair_of.push_back(k);
+      }
+  const std::vector<std::int64_t> contacts =
+      segment_contacts(leaves, pass1.voxel_segment, pass1.labelled, pairs);
+  std::vector<char> touching(watched.size(), 0);
+  for (std::size_t p = 0; p < pairs.size(); ++p)
+    if (contacts[p] > 0) touching[pair_of[p]] = 1;
+  for (std::size_t k = 0; k < watched.size(); ++k)
+    if (touching[k]) m.instances.count_apart_touching(watched[k].first, watched[k].second);
+}
+
 // Online merging: counts this frame's evidence, then merges every pair whose counts pass and
 // whose ids are both unmerged; the id owning fewer voxels goes into the other (equal: the higher
 // id into the lower), and the summed votes decide the class. The parts' classes are not
 // compared: the class term of the LAP steers a mislabelled detection to the part that holds
 // its wrong class, so the two parts of one object often vote apart (a car seen as a truck).
 // A pair of one class that nothing ever set apart (MergeOptions::contact_unless_unexcluded)
-// merges without the contact share. `carried`: the id of each detection, born ones included.
-// Returns the number of merges.
-int merge_covered_instances(Mapper::Impl& m, const association::Contingency& table,
-                            const std::vector<std::int32_t>& carried, int frame) {
+// merges without the contact share. `carried`: the id of each detection, born ones included;
+// `segment_of_detection` and pass 1's labels give the detections' voxels, for the frames apart
+// whose detections touch (MergeOptions::count_touching_apart). Returns the number of merges.
+int merge_covered_instances(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
+                            const IntegrationResult& pass1,
+                            const std::vector<std::int32_t>& carried,
+                            const std::vector<int>& segment_of_detection, int frame) {
+  const association::Contingency& table = pass1.contingency;
   const association::MergeOptions& options = m.options.merge;
   const association::PairEvidence evidence = association::pair_evidence(table, carried, options);
   for (const auto& pair : evidence.together)
@@ -173,6 +215,8 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
                                std::binary_search(evidence.together_carried.begin(),
                                                   evidence.together_carried.end(), pair));
   for (const auto& [a, b] : evidence.apart) m.instances.count_apart(a, b);
+  if (!options.count_touching_apart)
+    count_touching_apart(m, leaves, pass1, carried, segment_of_detection, evidence.apart);
   // Whatever the classes now: they may agree later, when the exemption below asks.
   for (const auto& [a, b] : evidence.excluded) m.instances.count_excluded(a, b);
   auto candidate = [frame](const InstanceRecord* r) {
@@ -187,8 +231,9 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
       const InstanceRecord* a = m.instances.find(pair.first);
       const InstanceRecord* b = m.instances.find(pair.second);
       const bool same_class = m.instances.class_of(a->id, 0.0) == m.instances.class_of(b->id, 0.0);
-      if (!association::should_merge(counts.together, counts.apart, candidate(a), candidate(b),
-                                     same_class, options))
+      const int apart = counts.apart - (options.count_touching_apart ? 0 : counts.apart_touching);
+      if (!association::should_merge(counts.together, apart, candidate(a), candidate(b), same_class,
+                                     options))
         continue;
       if (a->merged_into != 0 || b->merged_into != 0) continue;
       const bool b_absorbs = b->voxels > a->voxels;
@@ -215,6 +260,19 @@ int merge_covered_instances(Mapper::Impl& m, const association::Contingency& tab
     }
   }
   return merges;
+}
+
+// The target holding the most voxels of detection d (ties: the first in table order) when they are
+// at least `share` (> 0) of its N_d, else 0.
+std::int32_t main_target(const association::Contingency& table, int d, double share) {
+  if (!(share > 0)) return 0;
+  int best = -1;
+  for (std::size_t t = 0; t < table.targets.size(); ++t)
+    if (table.at(d, t) > 0 && (best < 0 || table.at(d, t) > table.at(d, best)))
+      best = static_cast<int>(t);
+  return best >= 0 && static_cast<double>(table.at(d, best)) >= share * table.detection_size[d]
+             ? table.targets[best]
+             : 0;
 }
 
 // The fields of a frame's SegmentLabels that come from the map and its options, the same for
@@ -258,13 +316,13 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
       association::associate(pass1.contingency, o.association, &evidence);
   for (std::int32_t id : matched.whole_targets) m.instances.count_seen(id, true);
   for (std::int32_t id : matched.parted_targets) m.instances.count_seen(id, false);
+  std::vector<int> segment_of_detection(labels.num_detections, -1);
+  for (std::size_t s = 0; s < segments.size(); ++s)
+    if (labels.detection_of_segment[s] >= 0)
+      segment_of_detection[labels.detection_of_segment[s]] = static_cast<int>(s);
   if (!matched.parts.empty()) {
     // A part that touches the detection matching its target nowhere: evidence that the target
     // holds two objects, which split_pieces() acts on.
-    std::vector<int> segment_of_detection(labels.num_detections, -1);
-    for (std::size_t s = 0; s < segments.size(); ++s)
-      if (labels.detection_of_segment[s] >= 0)
-        segment_of_detection[labels.detection_of_segment[s]] = static_cast<int>(s);
     std::vector<std::pair<int, int>> pairs;
     for (const auto& [part, host] : matched.parts)
       pairs.push_back({segment_of_detection[part], segment_of_detection[host]});
@@ -290,6 +348,8 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
         id = m.instances.create_thing(f.frame_number);
         ++stats.new_instances;
         carried[d] = id;
+        const std::int32_t host = main_target(pass1.contingency, d, o.fragment_inside);
+        if (host != 0) m.instances.set_born_inside(id, host);
       }
       instance_of_segment[s] = id;
     } else if ((*f.support)[s] >= f.min_support) {
@@ -322,7 +382,8 @@ void associate_and_vote(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
   for (const auto& [id, delta] : changes.counts) m.instances.add_voxels(id, delta);
   for (const auto& [id, box] : changes.gained) m.extent(id).expand(box);
   if (o.merge_instances)
-    stats.merges = merge_covered_instances(m, pass1.contingency, carried, f.frame_number);
+    stats.merges =
+        merge_covered_instances(m, leaves, pass1, carried, segment_of_detection, f.frame_number);
   stats.vote_ms = ms_since(t1);
 }
 
@@ -351,12 +412,15 @@ int Mapper::absorb_fragments() {
     fragment[r.id] = r.is_thing && r.merged_into == 0 && r.voxels > 0 &&
                      r.whole_frames + r.parted_frames <= m.options.fragment_frames;
   // Per fragment: (contacts, host id) of the best host; pairs come sorted, so ties keep the lower.
+  // The instance a fragment was born inside is a host whatever the classes: the detection lay on
+  // that object, and the LAP set it apart mostly for its (swapped) class.
   std::map<std::int32_t, std::pair<std::int64_t, std::int32_t>> host;
   for (const auto& [pair, contacts] : instance_contacts(m.grids, fragment)) {
     const auto [id, other] = pair;
     const InstanceRecord* h = m.instances.find(other);
     if (h == nullptr || !h->is_thing || h->merged_into != 0 || fragment[other]) continue;
-    if (m.instances.class_of(id, 0.0) != m.instances.class_of(other, 0.0)) continue;
+    const bool born_inside = m.instances.surviving(m.instances.find(id)->born_inside) == other;
+    if (!born_inside && m.instances.class_of(id, 0.0) != m.instances.class_of(other, 0.0)) continue;
     auto& best = host[id];
     if (contacts > best.first) best = {contacts, other};
   }

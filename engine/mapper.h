@@ -51,6 +51,9 @@ struct MapperOptions {
   bool merge_instances = true;
   bool absorb_fragments = true;  // gated LAP: finish() runs absorb_fragments()
   int fragment_frames = 2;       // absorb: matched in at most this many frames after its first
+  // absorb: a fragment born from a detection with at least this share of its voxels on one
+  // instance joins that one whatever the two classes (0 = only into an instance of its class)
+  double fragment_inside = 0.5;
   // Gated LAP: finish() gives each separate piece of an id holding at least this share of its
   // voxels an id of its own (0 = off), for ids with at least split_min_apart frames whose part
   // touched the detection matching the id nowhere.
@@ -113,9 +116,10 @@ class Mapper {
 
   // Gated LAP only (the other methods count no matched frames; 0 there): merges each thing
   // instance that at most options().fragment_frames frames matched after the one that created it
-  // (a fragment, mostly of a 2D split of an object another id holds) into the instance of its
-  // class that its voxels touch most (face contacts, ties to the lower id); a fragment touching
-  // none stays. Returns how many.
+  // (a fragment, mostly of a 2D split of an object another id holds) into the instance its voxels
+  // touch most (face contacts, ties to the lower id) among those of its class and the one it was
+  // born inside (InstanceRecord::born_inside, whatever its class); a fragment touching none of
+  // them stays. Returns how many.
   int absorb_fragments();
   // Gated LAP only (0 elsewhere, or with options().split_share 0): an id whose voxels lie in
   // separate pieces (26-connected sets), and that frames matched with a part lying apart (a second

@@ -257,8 +257,9 @@ void bind_mapper(py::module_& m) {
             return out;
           },
           "After the last frame, as reconstruct does: with lap, each instance at most "
-          "fragment_frames (2) later frames matched joins the instance of its class it touches "
-          "most (absorb_fragments), then each separate piece of an instance matched in parts "
+          "fragment_frames (2) later frames matched joins the instance it touches most of its "
+          "class or the one it was born inside (absorb_fragments, fragment_inside), then each "
+          "separate piece of an instance matched in parts "
           "holding at least split_share of its voxels takes an id of its own. Returns "
           "{'fragments_absorbed': n, 'pieces_split': m}")
       .def(

@@ -71,6 +71,55 @@ Mapper run_fragment(int right_category, bool absorb, int last = 6, int fragment_
   return mapper;
 }
 
+// The sofa box: frames 0-4 label its left half (columns < 80), 5-9 its right half, as two ids;
+// then one detection covers it whole in frames 10, 15 and 16 and two detections meeting at
+// column 80 hold its halves in frames 11-14 (a segmenter's split, whose pieces touch).
+Mapper run_touching_split(bool count_touching, int min_together = 3) {
+  const std::vector<Primitive> scene{{Primitive::kBox, {-0.4, -0.25, 1.5}, {0.4, 0.25, 1.8}, 1}};
+  MapperOptions o = panoptic_options();
+  o.merge.count_touching_apart = count_touching;
+  o.merge.min_together = min_together;
+  Mapper mapper(o);
+  for (int i = 0; i < 17; ++i) {
+    const bool split = i >= 11 && i <= 14;
+    std::vector<Labelled> labelled{{1, thing(kSofa)}};
+    if (split) labelled.push_back({-1, thing(kSofa)});
+    integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, labelled,
+                       [i, split](cv::Mat& index, const cv::Mat&) {
+                         cv::Mat left = index.colRange(0, 80),
+                                 right = index.colRange(80, index.cols);
+                         if (i < 5) right.setTo(-1);
+                         if (i >= 5 && i < 10) left.setTo(-1);
+                         if (split) right.setTo(1, right == 0);
+                       });
+  }
+  return mapper;
+}
+
+// The sofa box with columns from 100 showing void, except in frame 6, where columns from 70 are a
+// second detection of `part_category` (a class swap on a split): 30 of its 49 columns lie on the
+// sofa's id, the rest is new and takes the id born for it.
+Mapper run_born_inside(int part_category, double fragment_inside) {
+  const std::vector<Primitive> scene{{Primitive::kBox, {-0.4, -0.25, 1.5}, {0.4, 0.25, 1.8}, 1}};
+  MapperOptions o = panoptic_options();
+  o.fragment_inside = fragment_inside;
+  Mapper mapper(o);
+  for (int i = 0; i < 10; ++i) {
+    std::vector<Labelled> labelled{{1, thing(kSofa)}};
+    if (i == 6) labelled.push_back({-1, thing(part_category)});
+    integrate_labelled(mapper, scene, Eigen::Matrix4d::Identity(), i, labelled,
+                       [i](cv::Mat& index, const cv::Mat&) {
+                         if (i == 6) {
+                           cv::Mat part = index.colRange(70, index.cols);
+                           part.setTo(1, part == 0);
+                         } else {
+                           index.colRange(100, index.cols).setTo(-1);
+                         }
+                       });
+  }
+  return mapper;
+}
+
 // Two objects of one chair class (primitives 1 and 2) before a stuff wall (3): frames 0-4 label
 // the first, 5-9 the second (each born when first labelled), 10-13 one detection covers both, as a
 // segmenter merging neighbours would; frame i is seen from pose_of(i). Returns the merges.
@@ -233,6 +282,57 @@ TEST_CASE("a fragment few later frames matched joins the instance of its class i
   MapperOptions o = panoptic_options();
   o.association.method = association::Method::kGreedy;
   CHECK(Mapper(o).absorb_fragments() == 0);
+}
+
+TEST_CASE("uncounted, frames apart whose detections touch do not hold back a merge",
+          "[panoptic][merging]") {
+  const Eigen::Vector3d left(-0.2, 0, 1.5), right(0.2, 0, 1.5);
+  // Counted, the four split frames outweigh the three whole ones (3 < 1.5 x 4): two ids stay.
+  Mapper counted = run_touching_split(true);
+  REQUIRE(counted.sample(left).instance == 1);
+  REQUIRE(counted.sample(right).instance == 2);
+  const PairCounts& counts = counted.instances().pair_counts().at({1, 2});
+  CHECK(counts.together == 3);
+  CHECK(counts.apart == 4);
+  CHECK(counts.apart_touching == 0);  // not measured when it would not matter
+  // Measured (a merge kept off by min_together): all four, each after frame 10 covered the pair.
+  Mapper measured = run_touching_split(false, 4);
+  CHECK(measured.instances().pair_counts().at({1, 2}).apart_touching == 4);
+  CHECK(measured.sample(right).instance == 2);
+  // Not counted, the halves merge, with the summed votes.
+  Mapper merged = run_touching_split(false);
+  CHECK(merged.sample(left).instance == merged.sample(right).instance);
+  const std::int32_t kept = merged.sample(left).instance;
+  const std::int32_t gone = kept == 1 ? 2 : 1;
+  CHECK(merged.instances().find(gone)->merged_into == kept);
+  CHECK(merged.instances().pair_counts().count({1, 2}) == 0);
+  CHECK(merged.instances().find(kept)->class_votes.at(kSofa) ==
+        counted.instances().find(1)->class_votes.at(kSofa) +
+            counted.instances().find(2)->class_votes.at(kSofa));
+}
+
+TEST_CASE("a fragment born on an instance joins it whatever its class", "[panoptic][fragments]") {
+  const Eigen::Vector3d sofa(-0.2, 0, 1.5), part(0.35, 0, 1.5);
+  Mapper mapper = run_born_inside(kTable, 0.5);
+  REQUIRE(mapper.instances().size() == 2);
+  const InstanceRecord* fragment = mapper.instances().find(2);
+  CHECK(fragment->born_inside == 1);  // 30 of 49 columns: 0.61 >= 0.5
+  CHECK(fragment->whole_frames == 0);
+  REQUIRE(mapper.sample(part).instance == 2);
+  REQUIRE(mapper.instances().class_of(2, 0.45) == kTable);
+  const std::int64_t voxels = mapper.instances().find(1)->voxels + fragment->voxels;
+  CHECK(mapper.absorb_fragments() == 1);
+  CHECK(mapper.sample(part).instance == 1);
+  CHECK(mapper.sample(sofa).instance == 1);
+  CHECK(mapper.instances().find(1)->voxels == voxels);
+  CHECK(mapper.instances().class_of(1, 0.45) == kSofa);  // 10 sofa votes against 1
+  // Below the share, or with the rule off, another class is another object: it stays.
+  for (const double share : {0.7, 0.0}) {
+    Mapper kept = run_born_inside(kTable, share);
+    CHECK(kept.instances().find(2)->born_inside == 0);
+    CHECK(kept.absorb_fragments() == 0);
+    CHECK(kept.sample(part).instance == 2);
+  }
 }
 
 TEST_CASE("the weighted IoU leaves an instance with the detection on its established voxels",

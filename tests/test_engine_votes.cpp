@@ -220,13 +220,19 @@ TEST_CASE("instance table JSON round trip keeps votes, frames and stuff ids", "[
   t.vote(chair, kChair, 0.75, 0);
   t.vote(chair, kSofa, 0.5, 3);
   t.vote(wall, kWall, 1.0, 2);
-  t.set_voxel_counts({0, 120, 7, 33});
+  const std::int32_t piece = t.create_thing(3);
+  t.set_born_inside(piece, chair);
+  t.set_voxel_counts({0, 120, 7, 33, 2});
   const nlohmann::json j = t.to_json(0.45);
   CHECK(j["instances"][1]["class"] == kChair);  // 0.75 / 1.25 = 0.6
   CHECK(j["instances"][1]["voxels"] == 7);
+  CHECK(j["instances"][3]["born_inside"] == chair);
+  CHECK_FALSE(j["instances"][1].contains("born_inside"));  // written only when set
   InstanceTable back = InstanceTable::from_json(nlohmann::json::parse(j.dump()), "instances.json");
   CHECK(back.to_json(0.45) == j);
-  REQUIRE(back.size() == 3);
+  REQUIRE(back.size() == 4);
+  CHECK(back.find(piece)->born_inside == chair);
+  CHECK(back.find(chair)->born_inside == 0);
   CHECK(back.find(chair)->class_votes == std::map<int, double>{{kChair, 0.75}, {kSofa, 0.5}});
   CHECK(back.find(chair)->first_frame == 0);
   CHECK(back.find(chair)->last_frame == 3);
@@ -236,12 +242,18 @@ TEST_CASE("instance table JSON round trip keeps votes, frames and stuff ids", "[
   // Stuff keeps its id after the round trip; new things continue after the last id.
   CHECK(back.stuff_id(kFloor, 5) == floor);
   CHECK(back.stuff_id(kWall, 5) == wall);
-  CHECK(back.create_thing(5) == 4);
-  // Ids out of order name the source.
+  CHECK(back.create_thing(5) == 5);
+  // Ids out of order name the source; so does a host outside the table or the instance itself.
   nlohmann::json bad = j;
   bad["instances"][0]["id"] = 2;
   REQUIRE_THROWS_AS(InstanceTable::from_json(bad, "broken.json"), InputError);
   REQUIRE_THROWS_WITH(InstanceTable::from_json(bad, "broken.json"), Catch::Contains("broken.json"));
+  for (const int host : {5, -1, piece}) {
+    nlohmann::json wrong = j;
+    wrong["instances"][3]["born_inside"] = host;
+    REQUIRE_THROWS_WITH(InstanceTable::from_json(wrong, "broken.json"),
+                        Catch::Contains("broken.json") && Catch::Contains("born inside"));
+  }
 }
 
 TEST_CASE(
@@ -261,6 +273,9 @@ TEST_CASE(
   t.count_excluded(3, 4);
   t.count_excluded(3, 4);
   t.count_excluded(2, 4);
+  t.count_apart_touching(3, 4);
+  t.count_apart_touching(2, 4);
+  t.count_apart_touching(2, 4);
   t.count_together(4, 5, true);
   CHECK(t.pair_counts().at({2, 3}).together == 2);
   CHECK(t.pair_counts().at({2, 3}).together_carried == 1);
@@ -286,8 +301,10 @@ TEST_CASE(
   CHECK(back.pair_counts().size() == t.pair_counts().size());
   CHECK(back.pair_counts().at({2, 4}).excluded == 3);
   CHECK(back.pair_counts().at({1, 4}).together_carried == 1);
+  CHECK(back.pair_counts().at({2, 4}).apart_touching == 2);  // (2,4)'s 2 against (3,4)'s 1
   // A table written before exclusions were counted: four entries a pair, the others read 0.
   for (auto& pair : j.at("pairs")) {
+    pair.erase(6);
     pair.erase(5);
     pair.erase(4);
   }
@@ -295,6 +312,7 @@ TEST_CASE(
   CHECK(old.pair_counts().at({2, 4}).apart == 2);
   CHECK(old.pair_counts().at({2, 4}).excluded == 0);
   CHECK(old.pair_counts().at({1, 4}).together_carried == 0);
+  CHECK(old.pair_counts().at({2, 4}).apart_touching == 0);
 }
 
 TEST_CASE("saved map reloads the same instance table and labels", "[votes][json]") {
