@@ -156,6 +156,7 @@ nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions
           {"--fragment-inside", o.fragment_inside},
           {"--split-share", o.split_share},
           {"--split-min-apart", o.split_min_apart},
+          {"--split-min-apart-share", o.split_min_apart_share},
           {"--vote-weight", o.tsdf_vote_weight ? "tsdf" : "one"},
           {"--lap-union", association::lap_union_name(as.lap)},
           {"mapper", o.to_json()}};

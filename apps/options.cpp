@@ -121,6 +121,10 @@ void MapperCliOptions::add_to(CLI::App& cmd) {
                  "from the detection matching them")
       ->check(non_negative_number())
       ->capture_default_str();
+  cmd.add_option("--split-min-apart-share", base.split_min_apart_share,
+                 "lap: ... and only when those frames are at least this share of the frames that "
+                 "matched the instance")
+      ->capture_default_str();
   cmd.add_option("--merge", merge, "Online merging of instances: auto (on for lap) | on | off")
       ->capture_default_str();
   cmd.add_option("--vote-weight", vote_weight,
@@ -218,6 +222,8 @@ MapperOptions MapperCliOptions::resolve_as_given() const {
     throw std::invalid_argument("--merge-min-contact must be in [0, 1]");
   if (!(o.fragment_inside >= 0 && o.fragment_inside <= 1))
     throw std::invalid_argument("--fragment-inside must be in [0, 1]");
+  if (!(o.split_min_apart_share >= 0 && o.split_min_apart_share <= 1))
+    throw std::invalid_argument("--split-min-apart-share must be in [0, 1]");
   if (!(o.split_share >= 0 && o.split_share <= 1))
     throw std::invalid_argument("--split-share must be in [0, 1]");
   if (merge != "auto" && merge != "on" && merge != "off")

@@ -89,6 +89,7 @@ nlohmann::json MapperOptions::to_json() const {
           {"fragment_inside", fragment_inside},
           {"split_share", split_share},
           {"split_min_apart", split_min_apart},
+          {"split_min_apart_share", split_min_apart_share},
           {"vote_weight", tsdf_vote_weight ? "tsdf" : "one"},
           {"label_band", label_band},
           {"min_segment_pixels", min_segment_pixels},
@@ -441,8 +442,10 @@ int Mapper::split_pieces() {
     return 0;
   std::vector<char> split(m.instances.size() + 1, 0);
   for (const InstanceRecord& r : m.instances.records())
-    split[r.id] = r.is_thing && r.merged_into == 0 && r.voxels > 0 &&
-                  r.apart_part_frames >= m.options.split_min_apart;
+    split[r.id] =
+        r.is_thing && r.merged_into == 0 && r.voxels > 0 &&
+        r.apart_part_frames >= m.options.split_min_apart &&
+        r.apart_part_frames >= m.options.split_min_apart_share * (r.whole_frames + r.parted_frames);
   const std::vector<SplitPiece> pieces =
       split_disconnected_instances(m.grids, split, m.options.split_share,
                                    [&m](std::int32_t id) { return m.instances.split_off(id); });

@@ -59,6 +59,9 @@ struct MapperOptions {
   // touched the detection matching the id nowhere.
   double split_share = 0.2;
   int split_min_apart = 2;
+  // ... and at least this share of the frames that matched the id (a long-tracked object with a
+  // few such frames in many, as the sparse points of a LiDAR map give, is one object)
+  double split_min_apart_share = 0.08;
   association::MergeOptions merge;
   int min_segment_pixels =
       25;  // full-resolution pixels (counted as pixels x scale^2 after scaling)

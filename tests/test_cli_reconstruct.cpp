@@ -562,16 +562,27 @@ TEST_CASE("reconstruct --preset released: the released code's settings, explicit
 }
 
 TEST_CASE("reconstruct: the gated LAP's options are checked") {
-  for (const std::string bad : {"--class-weight 1.5",     "--birth-iou -0.1",
-                                "--birth-iou 1",          "--containment -1",
-                                "--merge sometimes",      "--vote-weight two",
-                                "--lap-union some",       "--association Lap",
-                                "--preset paper",         "--merge-apart-ratio -1",
-                                "--merge-min-together 0", "--merge-min-age -1",
-                                "--merge-deficit 1",      "--merge-deficit -0.5",
-                                "--split-share 1.5",      "--split-share -0.1",
-                                "--split-min-apart -1",   "--fragment-inside 1.5",
-                                "--fragment-inside -0.5", "--merge-count-touching maybe"}) {
+  for (const std::string bad : {"--class-weight 1.5",
+                                "--birth-iou -0.1",
+                                "--birth-iou 1",
+                                "--containment -1",
+                                "--merge sometimes",
+                                "--vote-weight two",
+                                "--lap-union some",
+                                "--association Lap",
+                                "--preset paper",
+                                "--merge-apart-ratio -1",
+                                "--merge-min-together 0",
+                                "--merge-min-age -1",
+                                "--merge-deficit 1",
+                                "--merge-deficit -0.5",
+                                "--split-share 1.5",
+                                "--split-share -0.1",
+                                "--split-min-apart -1",
+                                "--fragment-inside 1.5",
+                                "--fragment-inside -0.5",
+                                "--merge-count-touching maybe",
+                                "--split-min-apart-share 2"}) {
     INFO(bad);
     const fs::path out = fresh_dir("cli_bad_lap");
     const CommandResult r = cli("reconstruct --sequence " + q(room()) + " --out " + q(out) +

@@ -632,10 +632,11 @@ TEST_CASE("two chairs one merged detection gave one id are split after the last 
                                      {Primitive::kBox, {0.15, -0.25, 1.5}, {0.45, 0.25, 1.8}, 2},
                                      {Primitive::kPlane, {0, 0, 2.1}, {0, 0, -1}, 3}};
   const Eigen::Vector3d left(-0.3, 0, 1.5), right(0.3, 0, 1.5);
-  const auto run = [&](double split_share, int threads) {
+  const auto run = [&](double split_share, int threads, double min_apart_share = 0.08) {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
     MapperOptions o = panoptic_options();
     o.split_share = split_share;
+    o.split_min_apart_share = min_apart_share;
     Mapper mapper(o);
     for (int i = 0; i < 14; ++i) {
       std::vector<Labelled> labelled{{1, thing(kChair)}, {3, stuff(kWall)}};
@@ -660,6 +661,14 @@ TEST_CASE("two chairs one merged detection gave one id are split after the last 
   CHECK(mapper.instances().find(a)->apart_part_frames >= 2);
   CHECK(mapper.instances().find(b)->apart_part_frames ==
         mapper.instances().find(a)->apart_part_frames);
+  {
+    // Those frames must also be a share of the frames that matched the id: all of them is more.
+    const InstanceRecord* r = mapper.instances().find(a);
+    const double share = double(r->apart_part_frames) / (r->whole_frames + r->parted_frames);
+    REQUIRE(share < 1.0);
+    CHECK(run(0.2, 2, share).first.pieces_split == 1);
+    CHECK(run(0.2, 2, std::min(1.0, share + 0.01)).first.pieces_split == 0);
+  }
   CHECK(a != 0);
   CHECK(b != 0);
   CHECK(a != b);
