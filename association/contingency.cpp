@@ -33,6 +33,13 @@ const std::vector<std::int64_t>& union_target_sizes(const Contingency& table, bo
   return known && !table.detection_mapped.empty() ? table.target_labelled : table.target_size;
 }
 
+int largest_target(const Contingency& table, int d) {
+  int best = -1;
+  for (int t = 0; t < static_cast<int>(table.targets.size()); ++t)
+    if (table.at(d, t) > 0 && (best < 0 || table.at(d, t) > table.at(d, best))) best = t;
+  return best;
+}
+
 void check(const Contingency& table) {
   auto fail = [](const std::string& problem) {
     throw std::invalid_argument("contingency table: " + problem);

@@ -60,6 +60,10 @@ inline std::int64_t vote_weight_units(float weight, float cap) {
 const std::vector<std::int64_t>& union_detection_sizes(const Contingency& table, bool known);
 const std::vector<std::int64_t>& union_target_sizes(const Contingency& table, bool known);
 
+// The column holding the most voxels of detection d (ties: the lowest), or -1 when d shares none
+// with any target. O(T).
+int largest_target(const Contingency& table, int d);
+
 // Throws std::invalid_argument unless the table is consistent: sizes match D and T, targets are
 // sorted, distinct and non-zero, counts are non-negative, every C[d,t] <= min(N_d, M_t), the
 // moment vectors are either empty or of sizes D and T, and N'_d, M'_t are either both empty or of

@@ -98,9 +98,7 @@ void associate_lap(const Contingency& table, const AssociationOptions& options,
   std::vector<char> parted(cols, 0);
   for (int d = 0; d < rows; ++d) {
     if (lap.containment <= 0 || matched[d] >= 0 || n[d] == 0) continue;
-    int best = -1;
-    for (int t = 0; t < cols; ++t)
-      if (table.at(d, t) > 0 && (best < 0 || table.at(d, t) > table.at(d, best))) best = t;
+    const int best = largest_target(table, d);
     if (best < 0 || static_cast<double>(table.at(d, best)) < lap.containment * n[d]) continue;
     for (int other = 0; other < rows; ++other) {
       const bool same_category =

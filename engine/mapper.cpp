@@ -267,10 +267,7 @@ int merge_covered_instances(Mapper::Impl& m, const std::vector<LeafSet>& leaves,
 // at least `share` (> 0) of its N_d, else 0.
 std::int32_t main_target(const association::Contingency& table, int d, double share) {
   if (!(share > 0)) return 0;
-  int best = -1;
-  for (std::size_t t = 0; t < table.targets.size(); ++t)
-    if (table.at(d, t) > 0 && (best < 0 || table.at(d, t) > table.at(d, best)))
-      best = static_cast<int>(t);
+  const int best = association::largest_target(table, d);
   return best >= 0 && static_cast<double>(table.at(d, best)) >= share * table.detection_size[d]
              ? table.targets[best]
              : 0;

@@ -48,6 +48,20 @@ using Ids = std::vector<std::int32_t>;
 
 }  // namespace
 
+TEST_CASE("a detection's largest target: most voxels, ties to the lower column, -1 for none",
+          "[policy]") {
+  Contingency t;
+  t.num_detections = 3;
+  t.targets = {2, 5, 7};
+  t.joint = {1, 4, 4, 0, 0, 0, 0, 0, 3};
+  t.detection_size = {9, 2, 3};
+  t.target_size = {1, 4, 7};
+  CHECK(largest_target(t, 0) == 1);  // 4 and 4: the lower column
+  CHECK(largest_target(t, 1) == -1);
+  CHECK(largest_target(t, 2) == 2);
+  CHECK(largest_target(clear_table(), 1) == 1);
+}
+
 TEST_CASE("threshold rules on hand values", "[policy]") {
   CHECK(detection_threshold(with_rule(ThresholdRule::kPaper), 3, 5) == Approx(1.0 / 3.0));
   CHECK(detection_threshold(with_rule(ThresholdRule::kReleased), 3, 4) == Approx(0.0625));

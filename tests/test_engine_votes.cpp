@@ -292,6 +292,11 @@ TEST_CASE(
   CHECK(t.together_pairs() == Pairs{{4, 5}});
   // 5 into 1: (4,5) becomes (1,4), still covered together; the round trip keeps the list.
   t.merge(5, 1);
+  // Ids that were merged lead to the one holding their voxels now; others are themselves.
+  CHECK(t.surviving(3) == 2);
+  CHECK(t.surviving(5) == 1);
+  CHECK(t.surviving(4) == 4);
+  CHECK(t.surviving(0) == 0);
   CHECK(t.pair_counts().at({1, 4}).together == 1);
   CHECK(t.pair_counts().at({1, 4}).together_carried == 1);
   CHECK(t.together_pairs() == Pairs{{1, 4}});
