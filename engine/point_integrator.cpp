@@ -211,7 +211,8 @@ void add_ray(const PassConstants& c, const Coord& o, const PointRay& r, std::int
         }
       }
     }
-    // The axis of the nearest face (x before y before z on ties), chosen without branches.
+    // The axis of the nearest face (x before y before z on ties), by selects; gcc compiles them
+    // to jumps, which a leaf's few steps predict well (arithmetic on 0/1 flags was slower).
     const bool y_first = ty < tx;
     const double t01 = y_first ? ty : tx;
     const bool go_z = tz < t01;
