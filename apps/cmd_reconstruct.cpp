@@ -26,6 +26,7 @@
 #include "io/atomic_file.h"
 #include "io/error.h"
 #include "io/ply.h"
+#include "io/point_rig.h"
 #include "io/point_sequence.h"
 #include "io/segmentation_reader.h"
 #include "io/sequence.h"
@@ -37,6 +38,7 @@ namespace {
 
 struct ReconstructArgs {
   std::string sequence, out;
+  std::vector<std::string> rig_sensors;  // --rig-sensor: more range sensors of the same rig
   MapperCliOptions mapper;
   SequenceOptions layout;
   PointSequenceOptions points;  // --poses, --min-range, --max-range (and --categories)
@@ -68,15 +70,20 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 // of either.
 struct Input {
   std::optional<Sequence> images;
-  std::optional<PointSequence> scans;
+  std::optional<PointRig> scans;  // one sensor, or a rig's merged in time order
 
   static Input open(const ReconstructArgs& a) {
     Input in;
     if (PointSequence::detect(a.sequence)) {
       PointSequenceOptions o = a.points;
       o.categories = a.categories;
-      in.scans = PointSequence::open(a.sequence, o);
+      std::vector<fs::path> dirs{a.sequence};
+      dirs.insert(dirs.end(), a.rig_sensors.begin(), a.rig_sensors.end());
+      in.scans = PointRig::open(dirs, o);
     } else {
+      if (!a.rig_sensors.empty())
+        throw InputError(a.sequence,
+                         "--rig-sensor merges range sensors; this is not a point-cloud layout");
       in.images = Sequence::open(a.sequence, a.layout);
     }
     return in;
@@ -85,6 +92,8 @@ struct Input {
   int frame_number(std::size_t i) const {
     return scans ? scans->frame_number(i) : images->frame_number(i);
   }
+  // Frame i's position among its own sensor's frames (--frame-step counts these).
+  std::size_t index_in_sensor(std::size_t i) const { return scans ? scans->index_in_sensor(i) : i; }
   std::string pose_source(int number) const {
     return scans ? scans->pose_source(number) : images->pose_source(number);
   }
@@ -98,7 +107,10 @@ struct Input {
 // --threads, --checkpoint-every, --max-voxels, --frame-log and --resume may change.
 nlohmann::ordered_json run_options(const ReconstructArgs& a, const MapperOptions& o) {
   const association::AssociationOptions& as = o.association;
+  nlohmann::ordered_json rig = nlohmann::ordered_json::array();
+  for (const std::string& dir : a.rig_sensors) rig.push_back(fs::weakly_canonical(dir).string());
   return {{"--sequence", fs::weakly_canonical(a.sequence).string()},
+          {"--rig-sensor", rig},
           {"--frame-step", a.frame_step},
           {"--tum-camera", a.layout.tum_camera},
           {"--max-time-diff", a.layout.max_time_diff},
@@ -323,7 +335,8 @@ void run(const ReconstructArgs& a) {
 
   Mapper mapper(options);
   std::vector<std::size_t> indices;
-  for (std::size_t i = 0; i < input.size(); i += a.frame_step) indices.push_back(i);
+  for (std::size_t i = 0; i < input.size(); ++i)
+    if (input.index_in_sensor(i) % a.frame_step == 0) indices.push_back(i);
   if (a.max_frames > 0 && indices.size() > static_cast<std::size_t>(a.max_frames)) indices.resize(a.max_frames);
 
   const bool progress = ::isatty(STDERR_FILENO);
@@ -610,6 +623,7 @@ void run(const ReconstructArgs& a) {
     const double k = 1.0 / integrated;
     nlohmann::json report = {
         {"sequence", a.sequence},
+        {"rig_sensors", a.rig_sensors},
         {"layout", input.layout()},
         {"options", options.to_json()},
         {"segmentation", a.segmentation},
@@ -694,8 +708,13 @@ void add_reconstruct_command(CLI::App& app) {
                   "Redwood / Open3D, KITTI / SemanticKITTI (velodyne/) or point clouds (points/ + "
                   "pose/) layout, detected")
       ->required();
+  cmd->add_option("--rig-sensor", args->rig_sensors,
+                  "Another range sensor of the same rig (KITTI or point-cloud layout, as "
+                  "--sequence; repeatable): its scans join the stream in times.txt order, posed "
+                  "in the first sensor's world (KITTI: Tr_0^-1 * pose * Tr_s)");
   cmd->add_option("--poses", args->points.poses_file,
-                  "KITTI: poses file (3x4 per line, camera 0) instead of SEQUENCE/poses.txt");
+                  "KITTI: poses file (3x4 per line, camera 0) instead of SEQUENCE/poses.txt (for "
+                  "every sensor of a rig)");
   cmd->add_option("--min-range", args->points.min_range,
                   "Scans: nearest kept point, metres from the sensor (default KITTI 2, else 0)");
   cmd->add_option("--max-range", args->points.max_range,

@@ -4,6 +4,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "apps/cli_checks.h"
 #include "apps/commands.h"
@@ -26,6 +27,7 @@ struct SimulateArgs {
   bool no_noise = false;
   std::string mesh_gt, scene, label_map;
   std::string error_kinds;
+  std::vector<double> second_sensor;  // x y z roll pitch yaw
 };
 }  // namespace
 
@@ -62,6 +64,12 @@ void add_simulate_command(CLI::App& app) {
   auto* gt_range = cmd->add_option("--gt-max-range", args->lidar.gt_max_range,
                                    "GT points are the hits within this range of the sensor "
                                    "(lidar; default 70 m, reconstruct's KITTI default)");
+  auto* second = cmd->add_option("--second-sensor", args->second_sensor,
+                                 "A second LiDAR on the rig at X,Y,Z,ROLL,PITCH,YAW (metres, "
+                                 "degrees; R = Rz Ry Rx) in the first sensor's frame, written to "
+                                 "OUT/sensor1/ (lidar)")
+                     ->delimiter(',')
+                     ->expected(6);
   cmd->add_flag("--no-noise", args->no_noise, "Exact depth (no sensor noise model)");
   cmd->add_option("--seg-errors", args->options.segmentation_errors,
                   "Strength of the predicted-segmentation error model (0 = exact labels)");
@@ -88,7 +96,8 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_option("--scene", args->scene, "ScanNet scene name for --mesh-gt (e.g. scene0000_00)");
   cmd->add_option("--label-map", args->label_map,
                   "ScanNet label table (v1 or v2 TSV) for --mesh-gt");
-  cmd->callback([args, frames, width, height, scans, blocks, steps, spacing, gt_range, cmd]() {
+  cmd->callback([args, frames, width, height, scans, blocks, steps, spacing, gt_range, second,
+                 cmd]() {
     if (args->sensor == "lidar") {
       for (const CLI::Option* rgbd_only : {frames, width, height})
         if (rgbd_only->count() > 0)
@@ -106,16 +115,22 @@ void add_simulate_command(CLI::App& app) {
       o.size = sim::parse_street_size(args->size.empty() ? "street" : args->size);
       if (blocks->count() > 0 && o.size != sim::StreetSize::kTown)
         throw InputError("--blocks", "applies to --size town only");
+      if (second->count() > 0) {
+        const std::vector<double>& e = args->second_sensor;
+        o.second_sensor = true;
+        o.second_to_first = sim::extrinsics_from(e[0], e[1], e[2], e[3], e[4], e[5]);
+      }
       const sim::LidarSimulationSummary s = sim::simulate_lidar(o);
       std::cout << "simulated " << s.scans << " LiDAR scans (" << s.points << " points) of a "
                 << (args->size.empty() ? "street" : args->size) << " drive of " << s.driven
                 << " m (route " << s.route_length << " m; " << s.things << " things, "
                 << s.objects - s.things << " stuff classes; " << s.gt_points << " GT points) in "
                 << s.seconds << " s (ray casting " << s.raycast_seconds
-                << " s summed over scans) -> " << o.out.string() << "\n";
+                << " s summed over scans) -> " << o.out.string()
+                << (o.second_sensor ? " (second sensor: sensor1/)" : "") << "\n";
       return;
     }
-    for (const CLI::Option* lidar_only : {scans, blocks, steps, spacing, gt_range})
+    for (const CLI::Option* lidar_only : {scans, blocks, steps, spacing, gt_range, second})
       if (lidar_only->count() > 0)
         throw InputError(lidar_only->get_name(), "applies to --sensor lidar only");
     if (args->size.empty()) args->size = "room";

@@ -25,7 +25,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-enum Purpose : std::uint64_t { kPredicted = 21 };
+enum Purpose : std::uint64_t { kPredicted = 21, kSecondPredicted = 22, kSecondNoise = 23 };
 
 void validate(const LidarSimulationOptions& o) {
   if (o.scans < 0) throw InputError("--scans", "must be at least 0 (0: the whole route)");
@@ -40,6 +40,15 @@ void validate(const LidarSimulationOptions& o) {
   if (!(o.gt_max_range > o.gt_min_range) || !std::isfinite(o.gt_max_range))
     throw InputError("--gt-max-range",
                      "must exceed the GT minimum range (" + std::to_string(o.gt_min_range) + " m)");
+  if (o.second_sensor) {
+    const Eigen::Matrix4d& e = o.second_to_first;
+    const Eigen::Matrix3d r = e.topLeftCorner<3, 3>();
+    if (!e.allFinite() ||
+        (r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-9 ||
+        r.determinant() < 0 ||
+        (e.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 0)
+      throw InputError("--second-sensor", "extrinsics must be a finite rigid transform");
+  }
 }
 
 void make_dir(const fs::path& dir) {
@@ -95,7 +104,26 @@ struct GtPoint {
   std::int32_t label, instance;
 };
 
+// One sensor of the rig: where it writes and how it sits on the first.
+struct RigSensor {
+  fs::path dir;
+  Eigen::Matrix4d to_first;  // sensor-to-first-sensor
+  std::uint64_t noise_seed, predicted_purpose;
+};
+
 }  // namespace
+
+Eigen::Matrix4d extrinsics_from(double x, double y, double z, double roll, double pitch,
+                                double yaw) {
+  const double k = M_PI / 180;
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  m.topLeftCorner<3, 3>() = (Eigen::AngleAxisd(yaw * k, Eigen::Vector3d::UnitZ()) *
+                             Eigen::AngleAxisd(pitch * k, Eigen::Vector3d::UnitY()) *
+                             Eigen::AngleAxisd(roll * k, Eigen::Vector3d::UnitX()))
+                                .matrix();
+  m.topRightCorner<3, 1>() = Eigen::Vector3d(x, y, z);
+  return m;
+}
 
 Eigen::Matrix4d kitti_velodyne_to_camera() {
   // Tr of KITTI odometry sequence 00 (calib.txt), as printed there.
@@ -148,19 +176,24 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
   summary.objects = scene.objects.size();
   for (const StreetObject& obj : scene.objects) summary.things += obj.instance > 0;
 
-  make_dir(o.out / "velodyne");
-  make_dir(o.out / "labels");
-  make_dir(o.out / "predicted" / "labels");
-  make_link("../velodyne", o.out / "predicted" / "velodyne", true);
-  make_link("../calib.txt", o.out / "predicted" / "calib.txt", false);
-  make_link("../poses.txt", o.out / "predicted" / "poses.txt", false);
+  std::vector<RigSensor> rig{{o.out, Eigen::Matrix4d::Identity(), o.seed, kPredicted}};
+  if (o.second_sensor)
+    rig.push_back({o.out / "sensor1", o.second_to_first, stream_seed(o.seed, kSecondNoise),
+                   kSecondPredicted});
+  for (const RigSensor& sensor : rig) {
+    make_dir(sensor.dir / "velodyne");
+    make_dir(sensor.dir / "labels");
+    make_dir(sensor.dir / "predicted" / "labels");
+    make_link("../velodyne", sensor.dir / "predicted" / "velodyne", true);
+    make_link("../calib.txt", sensor.dir / "predicted" / "calib.txt", false);
+    make_link("../poses.txt", sensor.dir / "predicted" / "poses.txt", false);
+  }
 
   const Eigen::Matrix4d tr = kitti_velodyne_to_camera(), tr_inv = tr.inverse();
   std::vector<Eigen::Matrix4d> poses(scans);
   for (int n = 0; n < scans; ++n) poses[n] = lidar_sensor_pose(scene, o, model, n);
   const Eigen::Matrix4d world_inv = poses[0].inverse();  // scene -> first sensor frame
   {
-    std::string calib;
     const char* p[4] = {
         "7.188560000000e+02 0.000000000000e+00 6.071928000000e+02 0.000000000000e+00 "
         "0.000000000000e+00 7.188560000000e+02 1.852157000000e+02 0.000000000000e+00 "
@@ -174,9 +207,13 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
         "7.188560000000e+02 0.000000000000e+00 6.071928000000e+02 -3.372877000000e+02 "
         "0.000000000000e+00 7.188560000000e+02 1.852157000000e+02 2.369057000000e+00 "
         "0.000000000000e+00 0.000000000000e+00 1.000000000000e+00 4.915215000000e-03"};
-    for (int k = 0; k < 4; ++k) calib += "P" + std::to_string(k) + ": " + p[k] + "\n";
-    calib += "Tr: " + row_3x4(tr) + "\n";
-    write_text_atomically(o.out / "calib.txt", calib);
+    for (const RigSensor& sensor : rig) {
+      std::string calib;
+      for (int k = 0; k < 4; ++k) calib += "P" + std::to_string(k) + ": " + p[k] + "\n";
+      // Tr_s = Tr * E_s: this sensor to camera 0, through the first sensor.
+      calib += "Tr: " + row_3x4(tr * sensor.to_first) + "\n";
+      write_text_atomically(sensor.dir / "calib.txt", calib);
+    }
     std::string pose_text, times;
     char buffer[32];
     for (int n = 0; n < scans; ++n) {
@@ -186,9 +223,15 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
     }
     write_text_atomically(o.out / "poses.txt", pose_text);
     write_text_atomically(o.out / "times.txt", times);
+    for (std::size_t s = 1; s < rig.size(); ++s) {
+      make_link("../poses.txt", rig[s].dir / "poses.txt", false);
+      make_link("../times.txt", rig[s].dir / "times.txt", false);
+    }
   }
 
-  // Scans in batches: parallel within a batch, the GT merged in scan order after it.
+  // Scans in batches (scan n of sensor s is job n * sensors + s): parallel within a batch, the
+  // GT merged in job order after it.
+  const int sensors = static_cast<int>(rig.size()), jobs = scans * sensors;
   std::unordered_map<std::uint64_t, std::uint32_t> gt_cell;
   std::vector<GtPoint> gt;
   double raycast = 0;
@@ -196,18 +239,21 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
   std::vector<std::vector<GtPoint>> batch_gt(batch);
   std::vector<std::size_t> batch_points(batch);
   std::vector<double> batch_seconds(batch);
-  for (int first = 0; first < scans; first += batch) {
-    const int last = std::min(scans, first + batch);
+  for (int first = 0; first < jobs; first += batch) {
+    const int last = std::min(jobs, first + batch);
     tbb::parallel_for(
         tbb::blocked_range<int>(first, last, 1), [&](const tbb::blocked_range<int>& r) {
-          for (int n = r.begin(); n != r.end(); ++n) {
+          for (int job = r.begin(); job != r.end(); ++job) {
+            const int n = job / sensors;
+            const RigSensor& sensor = rig[job % sensors];
+            const Eigen::Matrix4d pose = poses[n] * sensor.to_first;
             const auto t0 = std::chrono::steady_clock::now();
             const std::vector<LidarPoint> points =
-                lidar_scan(caster, scene, model, poses[n], o.seed, n);
-            batch_seconds[n - first] =
+                lidar_scan(caster, scene, model, pose, sensor.noise_seed, n);
+            batch_seconds[job - first] =
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             std::string bin(points.size() * 16, '\0'), labels(points.size() * 4, '\0');
-            std::vector<Eigen::Vector3f> sensor(points.size());
+            std::vector<Eigen::Vector3f> sensor_points(points.size());
             std::vector<int> semantic(points.size()), object(points.size());
             for (std::size_t i = 0; i < points.size(); ++i) {
               const LidarPoint& p = points[i];
@@ -217,22 +263,23 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
               const std::uint32_t label = static_cast<std::uint32_t>(obj.semantic) |
                                           static_cast<std::uint32_t>(obj.instance) << 16;
               std::memcpy(&labels[4 * i], &label, 4);
-              sensor[i] = p.sensor, semantic[i] = obj.semantic, object[i] = obj.instance;
+              sensor_points[i] = p.sensor, semantic[i] = obj.semantic, object[i] = obj.instance;
             }
-            Rng rng(stream_seed(o.seed, kPredicted, static_cast<std::uint64_t>(n)));
+            Rng rng(stream_seed(o.seed, sensor.predicted_purpose, static_cast<std::uint64_t>(n)));
             const std::vector<std::uint32_t> predicted =
-                predict_point_labels(sensor, semantic, object, o.segmentation_errors, rng);
+                predict_point_labels(sensor_points, semantic, object, o.segmentation_errors, rng);
             char name[32];
             std::snprintf(name, sizeof name, "%06d", n);
-            write_text_atomically(o.out / "velodyne" / (std::string(name) + ".bin"), bin);
-            write_text_atomically(o.out / "labels" / (std::string(name) + ".label"), labels);
-            write_text_atomically(o.out / "predicted" / "labels" / (std::string(name) + ".label"),
-                                  bytes_of(predicted.data(), 4 * predicted.size()));
+            write_text_atomically(sensor.dir / "velodyne" / (std::string(name) + ".bin"), bin);
+            write_text_atomically(sensor.dir / "labels" / (std::string(name) + ".label"), labels);
+            write_text_atomically(
+                sensor.dir / "predicted" / "labels" / (std::string(name) + ".label"),
+                bytes_of(predicted.data(), 4 * predicted.size()));
             // GT candidates: exact hits within the range limits, first per cell of this scan.
-            std::vector<GtPoint>& cand = batch_gt[n - first];
+            std::vector<GtPoint>& cand = batch_gt[job - first];
             cand.clear();
             std::unordered_map<std::uint64_t, char> seen;
-            const Eigen::Vector3d origin = poses[n].topRightCorner<3, 1>();
+            const Eigen::Vector3d origin = pose.topRightCorner<3, 1>();
             for (const LidarPoint& p : points) {
               const double range = (p.exact - origin).norm();
               if (range < o.gt_min_range || range > o.gt_max_range) continue;
@@ -243,13 +290,13 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
               const int train = semantic_kitti_train_id(static_cast<std::uint32_t>(obj.semantic));
               cand.push_back({key, q.cast<float>(), std::max(0, train), obj.instance});
             }
-            batch_points[n - first] = points.size();
+            batch_points[job - first] = points.size();
           }
         });
-    for (int n = first; n < last; ++n) {
-      summary.points += batch_points[n - first];
-      raycast += batch_seconds[n - first];
-      for (const GtPoint& g : batch_gt[n - first])
+    for (int job = first; job < last; ++job) {
+      summary.points += batch_points[job - first];
+      raycast += batch_seconds[job - first];
+      for (const GtPoint& g : batch_gt[job - first])
         if (gt_cell.emplace(g.key, static_cast<std::uint32_t>(gt.size())).second) gt.push_back(g);
     }
   }

@@ -17,6 +17,11 @@
 //                         first hit per cube of `gt_spacing`, in the first scan's sensor frame,
 //                         with vertex label (SemanticKITTI train id, 0 void) and instance (things'
 //                         object ids, 0 for stuff)
+//   sensor1/              with a second sensor (`second_sensor`): its own sequence of the same
+//                         scans' times, its calib.txt's Tr = Tr * E (E: second-to-first sensor),
+//                         poses.txt and times.txt linked to the first's (camera-0 poses hold for
+//                         every sensor), labels/ and predicted/labels/ (its own error draws).
+//                         gt_points.ply then holds the hits of both sensors.
 // Scans run in parallel; the output bytes do not depend on the thread count.
 #include <cstdint>
 #include <filesystem>
@@ -38,7 +43,14 @@ struct LidarSimulationOptions {
   double speed = 10.0, scan_period = 0.1;          // m/s, s
   double gt_spacing = 0;                           // metres; 0: 0.05 for street, 0.10 for town
   double gt_min_range = 2.0, gt_max_range = 70.0;  // reconstruct's KITTI defaults
+  // A second sensor of the same model on the rig: its pose in the first sensor's frame.
+  bool second_sensor = false;
+  Eigen::Matrix4d second_to_first = Eigen::Matrix4d::Identity();
 };
+
+// The rigid transform of x, y, z (metres) and roll, pitch, yaw (degrees, R = Rz Ry Rx).
+Eigen::Matrix4d extrinsics_from(double x, double y, double z, double roll, double pitch,
+                                double yaw);
 
 struct LidarSimulationSummary {
   int scans = 0;
@@ -52,7 +64,8 @@ struct LidarSimulationSummary {
 
 // Throws InputError for an unwritable output directory or options out of range (negative
 // scans, more scans than the route holds, town blocks outside 1..20, azimuth steps
-// outside 16..20000, error strength outside 0..10, a non-positive speed, period or GT spacing).
+// outside 16..20000, error strength outside 0..10, a non-positive speed, period or GT spacing,
+// second-sensor extrinsics that are not a finite rigid transform).
 LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options);
 
 // The sensor-to-world pose of scan n (world = the scene's frame) and KITTI's Tr used for it.

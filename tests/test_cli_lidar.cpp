@@ -99,4 +99,64 @@ TEST_CASE("simulate: options of the other sensor are one-line errors") {
         "error: --scans: 300 scans need 299.0 m of route; the route is 263.1 m long (at most 264 "
         "scans)\n");
   for (const char* dir : {"e", "f", "g", "h"}) CHECK(!fs::exists(d / dir));
+  r = cli("simulate --second-sensor 1,0,0,0,0,0 --out " + q(d / "i"), d / "9");
+  CHECK(r.err == "error: --second-sensor: applies to --sensor lidar only\n");
+  r = cli("simulate --sensor lidar --second-sensor 1,0,0 --out " + q(d / "j"), d / "10");
+  CHECK(r.exit_code != 0);
+  CHECK(r.err.find("--second-sensor") != std::string::npos);
+}
+
+TEST_CASE("simulate lidar: a two-sensor rig reconstructs into one map that sees more") {
+  // The second sensor rolled 90 degrees, 0.3 m above the first, sweeps vertical planes (as
+  // KITTI-360's push-broom SICK): it sees the facades, tree crowns and signs above the first
+  // sensor's highest beam (+2 degrees), which the GT of both sensors' hits holds.
+  const fs::path d = fresh_dir("cli_lidar_rig");
+  const fs::path seq = d / "seq";
+  CommandResult r =
+      cli("simulate --sensor lidar --size street --scans 20 --azimuth-steps 1000 "
+          "--gt-max-range 30 --second-sensor 0,0,0.3,90,0,0 --out " +
+              q(seq),
+          d / "log");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  auto run = [&](const std::string& name, const std::string& extra) {
+    const fs::path out = d / name;
+    const CommandResult rec =
+        cli("reconstruct --sequence " + q(seq) + " --out " + q(out) +
+                " --voxel-size 0.1 --truncation 0.3 --segmentation points " + extra,
+            out / "log");
+    INFO(rec.err);
+    REQUIRE(rec.exit_code == 0);
+    const CommandResult e =
+        cli("evaluate --gt-points " + q(seq / "gt_points.ply") + " --prediction " +
+                q(out / "mesh.ply") + " --json " + q(out / "evaluation.json"),
+            out / "log_eval");
+    INFO(e.err);
+    REQUIRE(e.exit_code == 0);
+    return std::make_pair(read_json(out / "report.json"), read_json(out / "evaluation.json"));
+  };
+  const auto [single_report, single] = run("single", "");
+  const auto [rig_report, rig] = run("rig", "--rig-sensor " + q(seq / "sensor1") + " --threads 2");
+  CHECK(single_report["frames"]["integrated"] == 20);
+  CHECK(rig_report["frames"]["integrated"] == 40);
+  CHECK(rig_report["rig_sensors"].size() == 1);
+  // Against the GT of both sensors' hits the rig's map scores far higher (measured 90.5 against
+  // 71.0: vegetation 94.7 against 0, one crown-less segment under half the GT's).
+  INFO(single.dump(1) << rig.dump(1));
+  CHECK(rig["all"]["PQ"].get<double>() > single["all"]["PQ"].get<double>() + 10);
+  CHECK(rig["all"]["PQ"].get<double>() >= 85.0);
+  // The same map for one thread; --frame-step 2 takes every 2nd scan of each sensor.
+  const auto [one_thread_report, one_thread] =
+      run("rig_1", "--rig-sensor " + q(seq / "sensor1") + " --threads 1");
+  CHECK(read_text(d / "rig_1" / "map.vdb") == read_text(d / "rig" / "map.vdb"));
+  CHECK(read_text(d / "rig_1" / "mesh.ply") == read_text(d / "rig" / "mesh.ply"));
+  const auto [stepped_report, stepped] =
+      run("rig_step", "--rig-sensor " + q(seq / "sensor1") + " --frame-step 2");
+  CHECK(stepped_report["frames"]["selected"] == 20);
+  // --rig-sensor merges range sensors only.
+  r = cli("reconstruct --sequence " + q(seq) + " --rig-sensor " + q(d) + " --out " + q(d / "bad"),
+          d / "log_bad");
+  CHECK(r.err == "error: " + d.string() +
+                     ": not a point-cloud layout (KITTI velodyne/ or points/ + pose/): a rig's "
+                     "sensors are range sensors\n");
 }

@@ -14,6 +14,7 @@
 
 #include "io/error.h"
 #include "io/ply.h"
+#include "io/point_rig.h"
 #include "io/point_sequence.h"
 #include "simulation/lidar.h"
 #include "simulation/point_segmentation_errors.h"
@@ -293,6 +294,62 @@ TEST_CASE("lidar: a written sequence reads back with the simulated sensor poses 
     CHECK(gt.instances[i] == 0);
   }
   CHECK(road > 1000);
+}
+
+TEST_CASE("lidar: a second sensor's scans land in the first sensor's world through the rig") {
+  // R = Rz Ry Rx: a yaw of 90 degrees takes x to y; a pitch of 90 takes x to -z.
+  CHECK(
+      (extrinsics_from(0, 0, 0, 0, 0, 90).topLeftCorner<3, 1>() - Eigen::Vector3d::UnitY()).norm() <
+      1e-15);
+  CHECK(
+      (extrinsics_from(0, 0, 0, 0, 90, 0).topLeftCorner<3, 1>() + Eigen::Vector3d::UnitZ()).norm() <
+      1e-15);
+  const fs::path out = scratch("rig");
+  LidarSimulationOptions o = small_street(out);
+  o.noise = false;
+  o.second_sensor = true;
+  // Low on the front bumper, turned to look back and tilted 10 degrees down (pitch > 0 turns
+  // the forward axis down about y).
+  o.second_to_first = extrinsics_from(1.2, 0.3, -1.0, 0, 10, 180);
+  const LidarSimulationSummary s = simulate_lidar(o);
+  const StreetScene scene = generate_street(o.seed, o.size);
+  const LidarModel model = LidarModel::hdl64e();
+  const Eigen::Matrix4d first_inv = lidar_sensor_pose(scene, o, model, 0).inverse();
+
+  const PointRig rig = PointRig::open({out, out / "sensor1"});
+  REQUIRE(rig.size() == 12);
+  CHECK(rig.timed());
+  CHECK((rig.sensor_world_to_rig(1) - o.second_to_first).cwiseAbs().maxCoeff() < 1e-9);
+  std::size_t road = 0;
+  for (std::size_t i = 0; i < rig.size(); ++i) {
+    CHECK(rig.sensor_of(i) == i % 2);  // one time a scan for both sensors: sensor order
+    const PointFrameData f = rig.load(i, true);
+    const int n = static_cast<int>(i / 2);
+    const Eigen::Matrix4d expected = first_inv * lidar_sensor_pose(scene, o, model, n) *
+                                     (i % 2 ? o.second_to_first : Eigen::Matrix4d::Identity());
+    CHECK((f.pose.camera_to_world - expected).cwiseAbs().maxCoeff() < 1e-9);
+    if (i % 2 == 0) continue;
+    // Exact ranges: the second sensor's road returns, posed by the rig, lie on the road plane,
+    // 1.73 m below the first sensor (the kerbs are 0.15 m higher).
+    for (std::size_t k = 0; k < f.points.size(); ++k) {
+      const std::int32_t seg = f.segmentation.segment_of_point[k];
+      if (seg < 0 || f.segmentation.segments[seg].category_id != 9) continue;  // road
+      const Eigen::Vector3d w =
+          (f.pose.camera_to_world * f.points[k].cast<double>().homogeneous()).head<3>();
+      CHECK(w.z() == Approx(-1.73).margin(1e-5));
+      ++road;
+    }
+  }
+  CHECK(road > 1000);
+  // The GT holds both sensors' hits: more than the first sensor's alone.
+  LidarSimulationOptions single = small_street(scratch("rig_single"));
+  single.noise = false;
+  CHECK(s.gt_points > simulate_lidar(single).gt_points);
+  CHECK(fs::read_symlink(out / "sensor1" / "poses.txt") == "../poses.txt");
+
+  o.second_to_first(0, 0) = 2;
+  CHECK_THROWS_WITH(simulate_lidar(o),
+                    "--second-sensor: extrinsics must be a finite rigid transform");
 }
 
 TEST_CASE("lidar: the same seed gives the same bytes with 1 and 2 threads") {

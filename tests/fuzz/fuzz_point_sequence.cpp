@@ -1,8 +1,10 @@
 // Fuzzes the point-cloud sequence readers: a one-scan KITTI sequence (calib.txt, poses.txt,
 // velodyne/000000.bin, labels/000000.label) and a one-scan points/ + pose/ sequence
-// (points/0.ply, pose/0.txt, panoptic_categories.json), each opened and loaded with labels.
+// (points/0.ply, pose/0.txt, panoptic_categories.json), each opened and loaded with labels, and
+// the KITTI one as a two-sensor rig merged by a times.txt (the label bytes' part).
 #include <filesystem>
 
+#include "io/point_rig.h"
 #include "io/point_sequence.h"
 #include "tests/fuzz/fuzz_input.h"
 
@@ -18,6 +20,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   pvdb::fuzz::returns_or_input_error([&] {
     const pvdb::PointSequence seq = pvdb::PointSequence::open(kitti);
     seq.load(0, true);
+  });
+  pvdb::fuzz::write_scratch("kitti/times.txt", parts[3]);
+  pvdb::fuzz::returns_or_input_error([&] {
+    const pvdb::PointRig rig = pvdb::PointRig::open({kitti, kitti});
+    for (std::size_t i = 0; i < rig.size(); ++i) rig.load(i, false);
   });
   const fs::path points = pvdb::fuzz::scratch_dir() / "points";
   fs::remove_all(points);
