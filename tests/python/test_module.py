@@ -316,3 +316,34 @@ def test_range_scans_mesh_a_wall_and_label_its_halves():
         mapper.integrate_points(points[:, :2], np.eye(4))
     with pytest.raises(ValueError, match=r"one id per point \(%d\)" % len(points)):
         mapper.integrate_points(points, np.eye(4), segmentation=ids[:-1], segments=segments)
+
+
+def test_a_scan_rig_read_in_python_gives_the_cli_map_bytes(tmp_path):
+    """ScanSequence merges a rig as reconstruct --rig-sensor does: integrating its scans with
+    Mapper.integrate_points writes reconstruct's map.vdb byte for byte."""
+    seq = tmp_path / "street"
+    run_cli("simulate", "--sensor", "lidar", "--scans", 4, "--azimuth-steps", 200,
+            "--second-sensor", "0,0,0.3,90,0,0", "--out", seq)
+    run_cli("reconstruct", "--sequence", seq, "--rig-sensor", seq / "sensor1", "--out",
+            tmp_path / "cli", "--voxel-size", 0.1, "--truncation", 0.3, "--segmentation", "points")
+    scans = panopticvdb.ScanSequence(seq, rig_sensors=[seq / "sensor1"], labels=True)
+    assert len(scans) == 8 and scans.sensors == 2 and scans.layout == "kitti"
+    assert [scans[i].sensor for i in range(4)] == [0, 1, 0, 1]
+    mapper = panopticvdb.Mapper(voxel_size=0.1, truncation=0.3, no_color=True)
+    for scan in scans:
+        assert scan.pose_valid and scan.points.dtype == np.float32
+        assert scan.segmentation.shape == (len(scan.points),)
+        mapper.integrate_points(scan.points, scan.pose, segmentation=scan.segmentation,
+                                segments=scan.segments, frame=scan.number)
+    mapper.finish()
+    mapper.save(tmp_path / "python.vdb")
+    assert (tmp_path / "python.vdb").read_bytes() == (tmp_path / "cli" / "map.vdb").read_bytes()
+    # Sensor 1's first scan: the first sensor's pose (I) times the extrinsics.
+    expected = np.eye(4)
+    expected[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
+    expected[2, 3] = 0.3
+    assert np.abs(scans[1].pose - expected).max() < 1e-9
+    with pytest.raises(IndexError):
+        scans[8]
+    with pytest.raises(ValueError, match="not a point-cloud layout"):
+        panopticvdb.ScanSequence(seq, rig_sensors=[tmp_path])
