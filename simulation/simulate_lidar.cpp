@@ -187,6 +187,7 @@ LidarSimulationSummary simulate_lidar(const LidarSimulationOptions& options) {
     make_link("../velodyne", sensor.dir / "predicted" / "velodyne", true);
     make_link("../calib.txt", sensor.dir / "predicted" / "calib.txt", false);
     make_link("../poses.txt", sensor.dir / "predicted" / "poses.txt", false);
+    make_link("../times.txt", sensor.dir / "predicted" / "times.txt", false);
   }
 
   const Eigen::Matrix4d tr = kitti_velodyne_to_camera(), tr_inv = tr.inverse();

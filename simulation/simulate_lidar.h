@@ -10,8 +10,8 @@
 //                         sensor pose in the first scan's sensor frame (what io/point_sequence
 //                         reads); times.txt, one time a line
 //   predicted/            a sequence of its own for `reconstruct --segmentation points`:
-//                         velodyne, calib.txt and poses.txt link to the ones above, labels/ holds
-//                         the predicted-style labels (point_segmentation_errors.h)
+//                         velodyne, calib.txt, poses.txt and times.txt link to the ones above,
+//                         labels/ holds the predicted-style labels (point_segmentation_errors.h)
 //   gt_points.ply         the 3D ground truth for `evaluate --gt-points`: the exact hits of all
 //                         scans within [gt_min_range, gt_max_range] of the sensor, thinned to the
 //                         first hit per cube of `gt_spacing`, in the first scan's sensor frame,

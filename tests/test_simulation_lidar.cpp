@@ -346,6 +346,8 @@ TEST_CASE("lidar: a second sensor's scans land in the first sensor's world throu
   single.noise = false;
   CHECK(s.gt_points > simulate_lidar(single).gt_points);
   CHECK(fs::read_symlink(out / "sensor1" / "poses.txt") == "../poses.txt");
+  // The predicted labels' sequences merge by the same times.
+  CHECK(PointRig::open({out / "predicted", out / "sensor1" / "predicted"}).timed());
 
   o.second_to_first(0, 0) = 2;
   CHECK_THROWS_WITH(simulate_lidar(o),
