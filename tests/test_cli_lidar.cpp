@@ -153,6 +153,35 @@ TEST_CASE("simulate lidar: a two-sensor rig reconstructs into one map that sees 
   const auto [stepped_report, stepped] =
       run("rig_step", "--rig-sensor " + q(seq / "sensor1") + " --frame-step 2");
   CHECK(stepped_report["frames"]["selected"] == 20);
+  // A rig run that fails on sensor 1's scan 5 (position 11) resumes from its checkpoint at 8 to
+  // the same map; a resume with another rig is refused.
+  const fs::path bin = seq / "sensor1" / "velodyne" / "000005.bin", kept = d / "kept.bin";
+  fs::copy_file(bin, kept);
+  fs::resize_file(bin, 17);
+  const std::string rig_options = "--rig-sensor " + q(seq / "sensor1") +
+                                  " --voxel-size 0.1 --truncation 0.3 --segmentation points";
+  r = cli("reconstruct --sequence " + q(seq) + " --out " + q(d / "resumed") + " " + rig_options +
+              " --checkpoint-every 4",
+          d / "log_broken");
+  CHECK(r.err == "error: " + bin.string() +
+                     ": size of 17 bytes is not a multiple of 16 (float32 x y z reflectance per "
+                     "point)\n");
+  CHECK(read_json(d / "resumed" / "checkpoint" / "checkpoint.json")["next_position"] == 8);
+  fs::remove(bin);
+  fs::copy_file(kept, bin);
+  r = cli("reconstruct --sequence " + q(seq) + " --out " + q(d / "resumed") +
+              " --voxel-size 0.1 --truncation 0.3 --segmentation points --resume",
+          d / "log_other_rig");
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("options differ from the interrupted run's: --rig-sensor") != std::string::npos);
+  r = cli("reconstruct --sequence " + q(seq) + " --out " + q(d / "resumed") + " " + rig_options +
+              " --resume",
+          d / "log_resumed");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(read_json(d / "resumed" / "report.json")["resumed_at_position"] == 8);
+  CHECK(read_text(d / "resumed" / "mesh.ply") == read_text(d / "rig" / "mesh.ply"));
+  CHECK(read_text(d / "resumed" / "instances.json") == read_text(d / "rig" / "instances.json"));
   // --rig-sensor merges range sensors only.
   r = cli("reconstruct --sequence " + q(seq) + " --rig-sensor " + q(d) + " --out " + q(d / "bad"),
           d / "log_bad");
