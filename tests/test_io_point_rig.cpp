@@ -2,11 +2,11 @@
 // order by times.txt and scan by scan, the poses in the first sensor's world (Tr_0^-1 pose Tr_s,
 // worked out by hand), the numbering, and one-line errors for rigs that cannot be merged.
 #include <catch2/catch.hpp>
-#include <cstring>
 
 #include "fixtures.h"
 #include "input_error.h"
 #include "io/point_rig.h"
+#include "kitti_fixtures.h"
 
 namespace fs = std::filesystem;
 using namespace pvdb;
@@ -14,11 +14,6 @@ using namespace pvdb::testing;
 
 namespace {
 
-const char* const kP =
-    "P0: 7.2e+02 0 6.0e+02 0 0 7.2e+02 1.7e+02 0 0 0 1 0\n"
-    "P1: 7.2e+02 0 6.0e+02 -3.8e+02 0 7.2e+02 1.7e+02 0 0 0 1 0\n"
-    "P2: 7.2e+02 0 6.0e+02 4.4e+01 0 7.2e+02 1.7e+02 2.1e-01 0 0 1 2.7e-03\n"
-    "P3: 7.2e+02 0 6.0e+02 -3.3e+02 0 7.2e+02 1.7e+02 2.1e+00 0 0 1 2.7e-03\n";
 // Sensor 0 to camera 0: a 90 degree turn about z plus (1, 2, 3).
 const char* const kTr0 = "Tr: 0 -1 0 1 1 0 0 2 0 0 1 3\n";
 // Sensor 1 = sensor 0 * E, E a 90 degree turn about z plus (0.5, 0, 0): Tr0 * E by hand.
@@ -26,15 +21,9 @@ const char* const kTr1 = "Tr: -1 0 0 1 0 -1 0 2.5 0 0 1 3\n";
 // Camera-0 poses: a shift of 10 along camera x; then the identity.
 const char* const kPoses = "1 0 0 10 0 1 0 0 0 0 1 0\n1 0 0 0 0 1 0 0 0 0 1 0\n";
 
-std::string bin_of(const std::vector<std::array<float, 4>>& points) {
-  std::string bytes(points.size() * 16, '\0');
-  std::memcpy(bytes.data(), points.data(), bytes.size());
-  return bytes;
-}
-
 // A KITTI sensor with two scans of one point each (x = 10 + 10 * sensor + scan) and `times`.
 fs::path kitti_sensor(const fs::path& dir, int sensor, const char* tr, const std::string& times) {
-  write_text(dir / "calib.txt", std::string(kP) + tr);
+  write_text(dir / "calib.txt", std::string(kKittiProjections) + tr);
   write_text(dir / "poses.txt", kPoses);
   if (!times.empty()) write_text(dir / "times.txt", times);
   for (int n = 0; n < 2; ++n)

@@ -10,6 +10,7 @@
 #include "input_error.h"
 #include "io/point_sequence.h"
 #include "io/semantic_kitti.h"
+#include "kitti_fixtures.h"
 
 namespace fs = std::filesystem;
 using namespace pvdb;
@@ -18,29 +19,12 @@ using namespace pvdb::testing;
 namespace {
 
 // Tr: velodyne -> camera 0, a 90 degree turn about z plus (1, 2, 3).
-const char* const kCalib =
-    "P0: 7.2e+02 0 6.0e+02 0 0 7.2e+02 1.7e+02 0 0 0 1 0\n"
-    "P1: 7.2e+02 0 6.0e+02 -3.8e+02 0 7.2e+02 1.7e+02 0 0 0 1 0\n"
-    "P2: 7.2e+02 0 6.0e+02 4.4e+01 0 7.2e+02 1.7e+02 2.1e-01 0 0 1 2.7e-03\n"
-    "P3: 7.2e+02 0 6.0e+02 -3.3e+02 0 7.2e+02 1.7e+02 2.1e+00 0 0 1 2.7e-03\n"
-    "Tr: 0 -1 0 1 1 0 0 2 0 0 1 3\n";
+const std::string kCalib = std::string(kKittiProjections) + "Tr: 0 -1 0 1 1 0 0 2 0 0 1 3\n";
 
 // Camera-0 poses: a shift of 10 along camera x; a 90 degree turn about camera x.
 const char* const kPoses =
     "1 0 0 10 0 1 0 0 0 0 1 0\n"
     "1 0 0 0 0 0 -1 0 0 1 0 0\n";
-
-std::string bin_of(const std::vector<std::array<float, 4>>& points) {
-  std::string bytes(points.size() * 16, '\0');
-  std::memcpy(bytes.data(), points.data(), bytes.size());
-  return bytes;
-}
-
-std::string labels_of(const std::vector<std::uint32_t>& labels) {
-  std::string bytes(labels.size() * 4, '\0');
-  std::memcpy(bytes.data(), labels.data(), bytes.size());
-  return bytes;
-}
 
 std::uint32_t label(std::uint32_t semantic, std::uint32_t instance) {
   return semantic | (instance << 16);
