@@ -54,7 +54,13 @@ std::vector<double> read_times(const fs::path& dir) {
 PointRig PointRig::open(const std::vector<fs::path>& dirs, const PointSequenceOptions& options) {
   if (dirs.empty()) throw InputError("--sequence", "a rig needs at least one sensor");
   PointRig rig;
+  std::vector<fs::path> seen;
   for (const fs::path& dir : dirs) {
+    std::error_code ec;
+    const fs::path canonical = fs::weakly_canonical(dir, ec);
+    if (std::find(seen.begin(), seen.end(), canonical) != seen.end())
+      throw InputError(dir.string(), "appears twice in the rig (each sensor once)");
+    seen.push_back(canonical);
     if (fs::is_directory(dir) && !PointSequence::detect(dir))
       throw InputError(dir.string(),
                        "not a point-cloud layout (KITTI velodyne/ or points/ + "

@@ -25,8 +25,9 @@ class PointRig {
  public:
   // Opens every directory (PointSequence::open with `options`; the first sensor's range limits
   // and categories hold for all). Throws InputError naming the directory or file for a sensor
-  // that is not a point-cloud layout, layouts that differ, sensors with and without labels, or a
-  // times.txt that is malformed, has fewer lines than scans, or runs backwards.
+  // that is not a point-cloud layout or is given twice, layouts that differ, sensors with and
+  // without labels, or a times.txt that is malformed, has fewer lines than scans, or runs
+  // backwards.
   static PointRig open(const std::vector<std::filesystem::path>& dirs,
                        const PointSequenceOptions& options = {});
 

@@ -122,6 +122,9 @@ TEST_CASE("rig: point-cloud sensors keep their own sensor-to-world poses") {
 TEST_CASE("rig: sensors that cannot be merged are one-line errors") {
   const fs::path root = fresh_dir("rig_errors");
   const fs::path a = kitti_sensor(root / "a", 0, kTr0, "0.0\n0.1\n");
+  CHECK(error_of([&] {
+          PointRig::open({a, root / "a" / "."});
+        }) == (root / "a" / ".").string() + ": appears twice in the rig (each sensor once)");
   const fs::path short_times = kitti_sensor(root / "short", 1, kTr1, "0.0\n");
   CHECK(error_of([&] {
           PointRig::open({a, short_times});

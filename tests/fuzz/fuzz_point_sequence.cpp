@@ -1,7 +1,7 @@
 // Fuzzes the point-cloud sequence readers: a one-scan KITTI sequence (calib.txt, poses.txt,
 // velodyne/000000.bin, labels/000000.label) and a one-scan points/ + pose/ sequence
 // (points/0.ply, pose/0.txt, panoptic_categories.json), each opened and loaded with labels, and
-// the KITTI one as a two-sensor rig merged by a times.txt (the label bytes' part).
+// the KITTI one and its copy as a two-sensor rig merged by a times.txt (the label bytes' part).
 #include <filesystem>
 
 #include "io/point_rig.h"
@@ -22,8 +22,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     seq.load(0, true);
   });
   pvdb::fuzz::write_scratch("kitti/times.txt", parts[3]);
+  const fs::path second = pvdb::fuzz::scratch_dir() / "kitti_second";
+  fs::remove_all(second);
+  fs::copy(kitti, second, fs::copy_options::recursive);
   pvdb::fuzz::returns_or_input_error([&] {
-    const pvdb::PointRig rig = pvdb::PointRig::open({kitti, kitti});
+    const pvdb::PointRig rig = pvdb::PointRig::open({kitti, second});
     for (std::size_t i = 0; i < rig.size(); ++i) rig.load(i, false);
   });
   const fs::path points = pvdb::fuzz::scratch_dir() / "points";
