@@ -4,9 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
-#include <sstream>
 
 #include "io/error.h"
+#include "io/pose.h"
 
 namespace pvdb {
 
@@ -27,17 +27,15 @@ std::vector<double> read_times(const fs::path& dir) {
   std::vector<double> times;
   std::ifstream in(file);
   if (!in) return times;
-  std::string line;
+  std::string line, bad;
   for (int number = 1; std::getline(in, line); ++number) {
-    std::istringstream fields(line);
-    double t = 0;
-    std::string rest;
-    if (!(fields >> t)) {
-      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const auto v = numbers_in(line, bad);
+    if (!v)
       throw InputError(file.string(),
-                       "line " + std::to_string(number) + ": not a time: '" + line + "'");
-    }
-    if (fields >> rest || !std::isfinite(t))
+                       "line " + std::to_string(number) + ": not a time: '" + bad + "'");
+    if (v->empty()) continue;
+    const double t = v->front();
+    if (v->size() != 1 || !std::isfinite(t))
       throw InputError(file.string(), "line " + std::to_string(number) +
                                           ": expected one finite time, found '" + line + "'");
     if (!times.empty() && t < times.back())
@@ -57,7 +55,8 @@ PointRig PointRig::open(const std::vector<fs::path>& dirs, const PointSequenceOp
   std::vector<fs::path> seen;
   for (const fs::path& dir : dirs) {
     std::error_code ec;
-    const fs::path canonical = fs::weakly_canonical(dir, ec);
+    fs::path canonical = fs::weakly_canonical(dir, ec);
+    if (ec) canonical = dir.lexically_normal();  // PointSequence::open below names the problem
     if (std::find(seen.begin(), seen.end(), canonical) != seen.end())
       throw InputError(dir.string(), "appears twice in the rig (each sensor once)");
     seen.push_back(canonical);

@@ -245,10 +245,10 @@ py::array_t<std::int32_t> segment_ids(const SegmentationFrame& frame) {
   return owned_array<std::int32_t>(std::move(ids), {index.rows, index.cols});
 }
 
-py::list segment_dicts(const SegmentationFrame& frame) {
+py::list segment_dicts(const std::vector<Segment>& segments) {
   py::list out;
-  for (std::size_t i = 0; i < frame.segments.size(); ++i) {
-    const Segment& s = frame.segments[i];
+  for (std::size_t i = 0; i < segments.size(); ++i) {
+    const Segment& s = segments[i];
     py::dict d;
     d["id"] = i + 1;
     d["category_id"] = s.category_id;

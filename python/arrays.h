@@ -44,9 +44,10 @@ std::vector<Eigen::Vector3f> point_rows(const py::handle& points);
 PointSegmentation point_segmentation(const py::handle& ids, const py::handle& segments,
                                      std::size_t points);
 
-// A segmentation as an int32 id image (segment index + 1, 0 = void) and its segment dicts.
+// A segmentation as an int32 id image (segment index + 1, 0 = void) and its segments' dicts
+// (id = index + 1), for images and scans alike.
 py::array_t<std::int32_t> segment_ids(const SegmentationFrame& frame);
-py::list segment_dicts(const SegmentationFrame& frame);
+py::list segment_dicts(const std::vector<Segment>& segments);
 
 // cv::Mat (CV_32F or CV_8UC3) -> numpy array owning a copy-free reference to the Mat's buffer.
 py::array mat_array(const cv::Mat& mat);

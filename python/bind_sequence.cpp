@@ -54,7 +54,7 @@ FrameView frame_at(const SequenceHandle& self, py::ssize_t index) {
   f.pose_status = to_string(data.pose.status);
   if (self.segmentation) {
     f.segmentation = segment_ids(seg);
-    f.segments = segment_dicts(seg);
+    f.segments = segment_dicts(seg.segments);
     f.warnings = seg.warnings;
   }
   return f;
@@ -89,10 +89,8 @@ ScanView scan_at(const ScanSequenceHandle& self, py::ssize_t index) {
   ScanView v;
   v.number = data.number;
   v.sensor = self.rig.sensor_of(static_cast<std::size_t>(index));
-  std::vector<float> xyz(3 * data.points.size());
-  for (std::size_t i = 0; i < data.points.size(); ++i)
-    for (int a = 0; a < 3; ++a) xyz[3 * i + a] = data.points[i][a];
-  v.points = owned_array<float>(std::move(xyz), {static_cast<py::ssize_t>(data.points.size()), 3});
+  const auto n = static_cast<py::ssize_t>(data.points.size());
+  v.points = owned_array<float>(std::move(data.points), {n, 3});
   v.pose = data.pose.camera_to_world;
   v.pose_status = to_string(data.pose.status);
   v.non_finite = data.non_finite;
@@ -103,9 +101,7 @@ ScanView scan_at(const ScanSequenceHandle& self, py::ssize_t index) {
     for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = seg.segment_of_point[i] + 1;
     v.segmentation = owned_array<std::int32_t>(
         std::move(ids), {static_cast<py::ssize_t>(seg.segment_of_point.size())});
-    SegmentationFrame as_frame;
-    as_frame.segments = seg.segments;
-    v.segments = segment_dicts(as_frame);
+    v.segments = segment_dicts(seg.segments);
     v.warnings = seg.warnings;
   }
   return v;

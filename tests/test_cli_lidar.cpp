@@ -119,12 +119,11 @@ TEST_CASE("simulate lidar: a two-sensor rig reconstructs into one map that sees 
           d / "log");
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
+  const std::string mapping = " --voxel-size 0.1 --truncation 0.3 --segmentation points ";
   auto run = [&](const std::string& name, const std::string& extra) {
     const fs::path out = d / name;
     const CommandResult rec =
-        cli("reconstruct --sequence " + q(seq) + " --out " + q(out) +
-                " --voxel-size 0.1 --truncation 0.3 --segmentation points " + extra,
-            out / "log");
+        cli("reconstruct --sequence " + q(seq) + " --out " + q(out) + mapping + extra, out / "log");
     INFO(rec.err);
     REQUIRE(rec.exit_code == 0);
     const CommandResult e =
@@ -158,8 +157,7 @@ TEST_CASE("simulate lidar: a two-sensor rig reconstructs into one map that sees 
   const fs::path bin = seq / "sensor1" / "velodyne" / "000005.bin", kept = d / "kept.bin";
   fs::copy_file(bin, kept);
   fs::resize_file(bin, 17);
-  const std::string rig_options = "--rig-sensor " + q(seq / "sensor1") +
-                                  " --voxel-size 0.1 --truncation 0.3 --segmentation points";
+  const std::string rig_options = "--rig-sensor " + q(seq / "sensor1") + mapping;
   r = cli("reconstruct --sequence " + q(seq) + " --out " + q(d / "resumed") + " " + rig_options +
               " --checkpoint-every 4",
           d / "log_broken");
@@ -169,8 +167,7 @@ TEST_CASE("simulate lidar: a two-sensor rig reconstructs into one map that sees 
   CHECK(read_json(d / "resumed" / "checkpoint" / "checkpoint.json")["next_position"] == 8);
   fs::remove(bin);
   fs::copy_file(kept, bin);
-  r = cli("reconstruct --sequence " + q(seq) + " --out " + q(d / "resumed") +
-              " --voxel-size 0.1 --truncation 0.3 --segmentation points --resume",
+  r = cli("reconstruct --sequence " + q(seq) + " --out " + q(d / "resumed") + mapping + "--resume",
           d / "log_other_rig");
   CHECK(r.exit_code == 1);
   CHECK(r.err.find("options differ from the interrupted run's: --rig-sensor") != std::string::npos);
